@@ -1,0 +1,388 @@
+"""Scenario files: load, validate, and turn into frozen dataclasses.
+
+A scenario is a YAML mapping (see ``config/paper_example.yaml`` and the README):
+
+.. code-block:: yaml
+
+    name: paper_example
+    dynamics: {continuous: {A: [[...]], B: [[...]]}, period: 0.05}   # or {discrete: {A, B}}
+    sets: {U: <polytope>, W: <polytope>, Z: <polytope>}
+    workspace: {outer: <polytope>, obstacles: {O1: <polytope>, ...}}
+    regions: {R1: {proposition: p1, <polytope keys>}, ...}
+    x0: [-4, -4]
+    horizon: 10
+    abstraction: {seed: 0, planner: rrtstar, ...}
+
+A ``<polytope>`` is one of ``{box: [[lo, hi], ...]}`` (one interval per axis),
+``{linf: r}`` (the box ``[-r, r]^n``), ``{H: [[...]], b: [...]}`` or
+``{vertices: [[...], ...]}``. Every problem is reported as one
+:class:`~ncs_ltl.errors.ScenarioError` naming the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import yaml
+
+from .dynamics import LTIModel, zero_order_hold
+from .errors import GeometryError, ScenarioError
+from .geometry import Polytope
+
+_TOP_KEYS = {"name", "description", "dynamics", "sets", "workspace", "regions", "x0", "horizon", "abstraction"}
+_POLY_KEYS = {"box", "linf", "H", "b", "vertices"}
+_PROP_RE = re.compile(r"^[a-z_][a-z0-9_]*$")
+# Words Spot reads as operators or constants, which cannot name a proposition.
+_RESERVED = {"true", "false", "xor", "and", "or", "not", "implies", "equiv", "u", "r", "w", "m", "x", "f", "g", "e", "a"}
+
+
+@dataclass(frozen=True)
+class AbstractionSettings:
+    """Knobs of the abstraction (Section IV). All have defaults.
+
+    Attributes
+    ----------
+    seed : int
+        Seed for OMPL and every other random choice; same seed, same file.
+    planner : str
+        ``"rrtstar"`` or ``"rrt"`` (OMPL geometric planners).
+    planner_time : float
+        Seconds OMPL may spend per route.
+    speed_fraction : float
+        Fraction of the input bound the nominal trajectory may use (the rest
+        is left to the tube's vertex inputs to reject disturbances).
+    max_cover_samples : int
+        Most start samples tried per pair for Remark 2's cover of ``R_i``.
+    """
+
+    seed: int = 0
+    planner: str = "rrtstar"
+    planner_time: float = 0.05
+    speed_fraction: float = 0.5
+    max_cover_samples: int = 9
+
+
+@dataclass(frozen=True)
+class NamedSet:
+    name: str
+    polytope: Polytope
+
+
+@dataclass(frozen=True)
+class Region:
+    """A region of interest ``R_i`` with its atomic proposition ``pi_i``."""
+
+    name: str
+    proposition: str
+    polytope: Polytope
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario.
+
+    Attributes
+    ----------
+    model : LTIModel
+        Discrete-time model (after zero-order hold when given in continuous time).
+    U, W, Z : Polytope
+        Input set, per-step disturbance set, tube shape (all contain 0 inside).
+    outer : Polytope
+        Outer polytope of the free space ``X`` (``X = outer minus obstacles``).
+    obstacles : tuple of NamedSet
+    regions : tuple of Region
+        Disjoint regions of interest, in file order.
+    x0 : ndarray, shape (n,)
+    horizon : int
+        Prediction horizon ``H`` of Algorithm 1.
+    raw : dict
+        The mapping the scenario was built from (stored in abstraction files).
+    digest : str
+        SHA-256 of the canonical JSON of ``raw``.
+    """
+
+    name: str
+    model: LTIModel
+    U: Polytope
+    W: Polytope
+    Z: Polytope
+    outer: Polytope
+    obstacles: tuple[NamedSet, ...]
+    regions: tuple[Region, ...]
+    x0: np.ndarray
+    horizon: int
+    abstraction: AbstractionSettings
+    raw: dict = field(repr=False)
+    digest: str = ""
+
+    @property
+    def n(self) -> int:
+        return self.model.n
+
+    @property
+    def m(self) -> int:
+        return self.model.m
+
+    @property
+    def propositions(self) -> tuple[str, ...]:
+        return tuple(r.proposition for r in self.regions)
+
+    def region(self, name: str) -> Region:
+        for r in self.regions:
+            if r.name == name:
+                return r
+        raise ScenarioError(f"unknown region {name!r}")
+
+    @property
+    def init_region(self) -> Region:
+        for r in self.regions:
+            if r.polytope.contains(self.x0):
+                return r
+        raise ScenarioError("x0: not inside any region")  # unreachable after validation
+
+
+def scenario_digest(raw: Mapping[str, Any]) -> str:
+    """SHA-256 of the canonical JSON of a scenario mapping."""
+    return hashlib.sha256(json.dumps(raw, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario YAML file."""
+    p = Path(path)
+    if not p.is_file():
+        raise ScenarioError(f"{p}: no such scenario file")
+    try:
+        raw = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ScenarioError(f"{p}: not valid YAML{where}") from None
+    try:
+        return scenario_from_dict(raw)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{p}: {exc}") from None
+
+
+def scenario_from_dict(raw: Any) -> Scenario:
+    """Validate a scenario mapping (as loaded from YAML) and build a :class:`Scenario`."""
+    if not isinstance(raw, dict):
+        raise ScenarioError("the scenario must be a mapping")
+    raw = json.loads(json.dumps(raw))  # a plain, detached copy (and rejects non-JSON values)
+    _no_unknown(raw, _TOP_KEYS, "")
+    for key in ("dynamics", "sets", "workspace", "regions", "x0"):
+        if key not in raw:
+            raise ScenarioError(f"{key}: missing")
+
+    model = _dynamics(raw["dynamics"])
+    n, m = model.n, model.m
+
+    sets = _mapping(raw["sets"], "sets")
+    _no_unknown(sets, {"U", "W", "Z"}, "sets.")
+    for key in ("U", "W", "Z"):
+        if key not in sets:
+            raise ScenarioError(f"sets.{key}: missing")
+    U = _polytope(sets["U"], f"sets.U", m)
+    W = _polytope(sets["W"], f"sets.W", n)
+    Z = _polytope(sets["Z"], f"sets.Z", n)
+    for key, P in (("U", U), ("W", W), ("Z", Z)):
+        if np.any(P.b <= 1e-12):
+            raise ScenarioError(f"sets.{key}: must contain the origin in its interior")
+
+    ws = _mapping(raw["workspace"], "workspace")
+    _no_unknown(ws, {"outer", "obstacles"}, "workspace.")
+    if "outer" not in ws:
+        raise ScenarioError("workspace.outer: missing")
+    outer = _polytope(ws["outer"], "workspace.outer", n)
+    obstacles = tuple(
+        NamedSet(str(k), _polytope(v, f"workspace.obstacles.{k}", n))
+        for k, v in _mapping(ws.get("obstacles") or {}, "workspace.obstacles").items()
+    )
+
+    regs = _mapping(raw["regions"], "regions")
+    if not regs:
+        raise ScenarioError("regions: at least one region of interest is needed")
+    regions: list[Region] = []
+    for i, (name, spec) in enumerate(regs.items(), start=1):
+        spec = _mapping(spec, f"regions.{name}")
+        prop = spec.get("proposition", f"p{i}")
+        if not isinstance(prop, str) or not _PROP_RE.match(prop) or prop in _RESERVED:
+            raise ScenarioError(
+                f"regions.{name}.proposition: {prop!r} is not a valid proposition name "
+                "(lower-case letters, digits and _, not a Spot keyword)"
+            )
+        poly_spec = {k: v for k, v in spec.items() if k != "proposition"}
+        regions.append(Region(str(name), prop, _polytope(poly_spec, f"regions.{name}", n)))
+    props = [r.proposition for r in regions]
+    if len(set(props)) != len(props):
+        raise ScenarioError("regions: two regions share a proposition name")
+
+    for r in regions:
+        if not r.polytope.is_subset_of(outer):
+            raise ScenarioError(f"regions.{r.name}: lies (partly) outside workspace.outer")
+        for o in obstacles:
+            if r.polytope.intersects(o.polytope):
+                raise ScenarioError(f"regions.{r.name}: overlaps obstacle {o.name}")
+    for i, r in enumerate(regions):
+        for s in regions[i + 1:]:
+            if _touch(r.polytope, s.polytope):
+                raise ScenarioError(f"regions.{r.name}: overlaps region {s.name} (regions must be disjoint)")
+
+    x0 = _vector(raw["x0"], "x0", n)
+    if not any(r.polytope.contains(x0) for r in regions):
+        raise ScenarioError(f"x0: {x0.tolist()} is not inside any region of interest")
+
+    horizon = raw.get("horizon", 10)
+    if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 1:
+        raise ScenarioError(f"horizon: must be a positive integer, got {horizon!r}")
+
+    settings = _settings(raw.get("abstraction") or {})
+    name = raw.get("name", "scenario")
+    if not isinstance(name, str):
+        raise ScenarioError("name: must be a string")
+    return Scenario(
+        name=name, model=model, U=U, W=W, Z=Z, outer=outer, obstacles=obstacles,
+        regions=tuple(regions), x0=x0, horizon=horizon, abstraction=settings,
+        raw=raw, digest=scenario_digest(raw),
+    )
+
+
+# ---------------------------------------------------------------- pieces
+def _no_unknown(d: Mapping[str, Any], allowed: set[str], prefix: str) -> None:
+    for key in d:
+        if key not in allowed:
+            raise ScenarioError(f"{prefix}{key}: unknown key (expected one of {', '.join(sorted(allowed))})")
+
+
+def _mapping(value: Any, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where}: must be a mapping")
+    return value
+
+
+def _number_array(value: Any, where: str) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ScenarioError(f"{where}: must be numbers (a ragged or non-numeric list)") from None
+    if arr.size == 0:
+        raise ScenarioError(f"{where}: is empty")
+    if not np.all(np.isfinite(arr)):
+        raise ScenarioError(f"{where}: contains NaN or infinite values")
+    return arr
+
+
+def _matrix(value: Any, where: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
+    arr = _number_array(value, where)
+    if arr.ndim != 2:
+        raise ScenarioError(f"{where}: must be a matrix (list of rows), got {arr.ndim}-D")
+    if rows is not None and arr.shape[0] != rows:
+        raise ScenarioError(f"{where}: expected {rows} rows, got {arr.shape[0]}")
+    if cols is not None and arr.shape[1] != cols:
+        raise ScenarioError(f"{where}: expected {cols} columns, got {arr.shape[1]}")
+    return arr
+
+
+def _vector(value: Any, where: str, size: int) -> np.ndarray:
+    arr = _number_array(value, where)
+    if arr.ndim != 1 or arr.size != size:
+        raise ScenarioError(f"{where}: expected a vector of length {size}, got shape {arr.shape}")
+    return arr
+
+
+def _dynamics(value: Any) -> LTIModel:
+    d = _mapping(value, "dynamics")
+    _no_unknown(d, {"continuous", "discrete", "period"}, "dynamics.")
+    if ("continuous" in d) == ("discrete" in d):
+        raise ScenarioError("dynamics: give exactly one of 'continuous' or 'discrete'")
+    kind = "continuous" if "continuous" in d else "discrete"
+    ab = _mapping(d[kind], f"dynamics.{kind}")
+    _no_unknown(ab, {"A", "B"}, f"dynamics.{kind}.")
+    for key in ("A", "B"):
+        if key not in ab:
+            raise ScenarioError(f"dynamics.{kind}.{key}: missing")
+    A = _matrix(ab["A"], f"dynamics.{kind}.A")
+    if A.shape[0] != A.shape[1]:
+        raise ScenarioError(f"dynamics.{kind}.A: must be square, got {A.shape[0]}x{A.shape[1]}")
+    B = _matrix(ab["B"], f"dynamics.{kind}.B", rows=A.shape[0])
+    if kind == "discrete":
+        period = d.get("period", 0.0)
+        if not isinstance(period, (int, float)) or isinstance(period, bool) or not math.isfinite(period) or period < 0:
+            raise ScenarioError("dynamics.period: must be a non-negative number")
+        return LTIModel(A, B, float(period))
+    period = d.get("period")
+    if not isinstance(period, (int, float)) or isinstance(period, bool) or not math.isfinite(period) or period <= 0:
+        raise ScenarioError("dynamics.period: a positive sampling period is needed for a continuous model")
+    return zero_order_hold(A, B, float(period))
+
+
+def _polytope(value: Any, where: str, dim: int) -> Polytope:
+    d = _mapping(value, where)
+    _no_unknown(d, _POLY_KEYS, f"{where}.")
+    given = [k for k in ("box", "linf", "vertices") if k in d] + (["H/b"] if ("H" in d or "b" in d) else [])
+    if len(given) != 1:
+        raise ScenarioError(f"{where}: give exactly one of box, linf, H and b, vertices")
+    try:
+        if "box" in d:
+            iv = _matrix(d["box"], f"{where}.box", rows=dim, cols=2)
+            P = Polytope.from_box(iv[:, 0], iv[:, 1])
+        elif "linf" in d:
+            r = d["linf"]
+            if not isinstance(r, (int, float)) or isinstance(r, bool) or not math.isfinite(r) or r <= 0:
+                raise ScenarioError(f"{where}.linf: must be a positive number")
+            P = Polytope.from_box(-float(r) * np.ones(dim), float(r) * np.ones(dim))
+        elif "vertices" in d:
+            P = Polytope.from_vertices(_matrix(d["vertices"], f"{where}.vertices", cols=dim))
+        else:
+            if "H" not in d or "b" not in d:
+                raise ScenarioError(f"{where}: H and b go together")
+            H = _matrix(d["H"], f"{where}.H", cols=dim)
+            b = _number_array(d["b"], f"{where}.b")
+            if b.ndim != 1 or b.size != H.shape[0]:
+                raise ScenarioError(f"{where}.b: expected {H.shape[0]} entries, got shape {b.shape}")
+            P = Polytope.from_hrep(H, b)
+        P.check_bounded_with_interior()
+        P.vertices  # noqa: B018 - computed now so that a bad polytope fails here, not later
+    except GeometryError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+    return P
+
+
+def _touch(P: Polytope, Q: Polytope) -> bool:
+    """True when two polytopes share at least a boundary point (closed sets intersect)."""
+    from scipy.optimize import linprog
+
+    A = np.vstack([P.H, Q.H])
+    b = np.concatenate([P.b, Q.b])
+    res = linprog(np.zeros(P.dim), A_ub=A, b_ub=b, bounds=[(None, None)] * P.dim, method="highs")
+    return bool(res.status == 0)
+
+
+def _settings(value: Any) -> AbstractionSettings:
+    d = _mapping(value, "abstraction")
+    known = {f.name: f for f in fields(AbstractionSettings)}
+    _no_unknown(d, set(known), "abstraction.")
+    kwargs: dict[str, Any] = {}
+    for key, v in d.items():
+        default = known[key].default
+        if isinstance(default, bool) or not isinstance(v, type(default)) and not (
+            isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool)
+        ):
+            raise ScenarioError(f"abstraction.{key}: expected {type(default).__name__}, got {v!r}")
+        kwargs[key] = float(v) if isinstance(default, float) else v
+    s = AbstractionSettings(**kwargs)
+    if s.planner not in ("rrtstar", "rrt"):
+        raise ScenarioError(f"abstraction.planner: expected 'rrtstar' or 'rrt', got {s.planner!r}")
+    if s.planner_time <= 0:
+        raise ScenarioError("abstraction.planner_time: must be positive")
+    if not 0 < s.speed_fraction <= 1:
+        raise ScenarioError("abstraction.speed_fraction: must be in (0, 1]")
+    if s.max_cover_samples < 1:
+        raise ScenarioError("abstraction.max_cover_samples: must be at least 1")
+    return s

@@ -1,0 +1,314 @@
+"""Convex polytopes in H-representation, with the operations the paper needs.
+
+Every set in the method (regions, obstacles, tubes, U, W, Z) is a convex
+polytope ``{x : H x <= b}``. Vertices are computed once and cached (exactly for
+boxes, with scipy's ``HalfspaceIntersection`` otherwise). Support functions,
+Pontryagin differences and gauge distances follow
+``IMPLEMENTATION-NOTES.md`` section 2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, HalfspaceIntersection, QhullError
+
+from .errors import GeometryError
+
+FloatArray = NDArray[np.float64]
+
+#: Tolerance for membership and inclusion tests (absolute, in state units).
+TOL = 1e-9
+
+
+def _as_matrix(value: ArrayLike, name: str) -> FloatArray:
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim != 2:
+        raise GeometryError(f"{name}: expected a 2-D array, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise GeometryError(f"{name}: contains NaN or infinite values")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Polytope:
+    """A convex polytope ``{x : H x <= b}``.
+
+    Attributes
+    ----------
+    H : ndarray, shape (k, n)
+        Facet normals, each row scaled to unit Euclidean norm.
+    b : ndarray, shape (k,)
+        Offsets.
+    box : tuple of ndarray or None
+        ``(lo, hi)`` when the polytope is an axis-aligned box (exact vertices
+        and closed-form distances are then used).
+    """
+
+    H: FloatArray
+    b: FloatArray
+    box: tuple[FloatArray, FloatArray] | None = None
+
+    # ------------------------------------------------------------ builders
+    @staticmethod
+    def from_hrep(H: ArrayLike, b: ArrayLike) -> "Polytope":
+        """Build from ``H x <= b``; rows are normalised and zero rows rejected."""
+        Hm = _as_matrix(H, "H")
+        bv = np.asarray(b, dtype=float).reshape(-1)
+        if bv.shape[0] != Hm.shape[0]:
+            raise GeometryError(f"H has {Hm.shape[0]} rows but b has {bv.shape[0]} entries")
+        if not np.all(np.isfinite(bv)):
+            raise GeometryError("b: contains NaN or infinite values")
+        norms = np.linalg.norm(Hm, axis=1)
+        if np.any(norms < 1e-12):
+            raise GeometryError("H has a zero row")
+        Hn, bn = Hm / norms[:, None], bv / norms
+        box = _detect_box(Hn, bn)
+        return Polytope(Hn, bn, box)
+
+    @staticmethod
+    def from_box(lo: ArrayLike, hi: ArrayLike) -> "Polytope":
+        """The box ``{x : lo <= x <= hi}``."""
+        lo_v = np.asarray(lo, dtype=float).reshape(-1)
+        hi_v = np.asarray(hi, dtype=float).reshape(-1)
+        if lo_v.shape != hi_v.shape:
+            raise GeometryError("box: lower and upper corners differ in size")
+        if not (np.all(np.isfinite(lo_v)) and np.all(np.isfinite(hi_v))):
+            raise GeometryError("box: contains NaN or infinite values")
+        if np.any(hi_v <= lo_v):
+            raise GeometryError("box: empty (some upper bound is not above its lower bound)")
+        n = lo_v.size
+        eye = np.eye(n)
+        return Polytope(np.vstack([eye, -eye]), np.concatenate([hi_v, -lo_v]), (lo_v, hi_v))
+
+    @staticmethod
+    def from_vertices(V: ArrayLike) -> "Polytope":
+        """Convex hull of the rows of ``V`` (full-dimensional)."""
+        Vm = _as_matrix(V, "vertices")
+        n = Vm.shape[1]
+        if n == 1:
+            return Polytope.from_box([Vm.min()], [Vm.max()])
+        if Vm.shape[0] <= n:
+            raise GeometryError(f"vertices: {Vm.shape[0]} points cannot span {n} dimensions")
+        try:
+            hull = ConvexHull(Vm)
+        except QhullError as exc:
+            raise GeometryError("vertices: the points are degenerate (the polytope has no interior)") from exc
+        # Qhull gives unit normals: normal . x + offset <= 0.
+        P = Polytope.from_hrep(hull.equations[:, :-1], -hull.equations[:, -1])
+        return _dedupe_facets(P)
+
+    # ------------------------------------------------------------ basics
+    @property
+    def dim(self) -> int:
+        return int(self.H.shape[1])
+
+    @cached_property
+    def chebyshev(self) -> tuple[FloatArray, float]:
+        """Chebyshev centre and radius (largest inscribed ball), by one LP."""
+        n = self.dim
+        c = np.zeros(n + 1)
+        c[-1] = -1.0
+        A = np.hstack([self.H, np.ones((self.H.shape[0], 1))])
+        res = linprog(c, A_ub=A, b_ub=self.b, bounds=[(None, None)] * n + [(0, None)], method="highs")
+        if res.status == 3:
+            # Unbounded radius means an unbounded polytope.
+            raise GeometryError("polytope is unbounded")
+        if res.status != 0:
+            raise GeometryError("polytope is empty")
+        return res.x[:n].copy(), float(res.x[-1])
+
+    @cached_property
+    def vertices(self) -> FloatArray:
+        """Vertices, shape (p, n)."""
+        if self.box is not None:
+            lo, hi = self.box
+            n = lo.size
+            corners = np.array(np.meshgrid(*[[0, 1]] * n, indexing="ij")).reshape(n, -1).T
+            return lo + corners * (hi - lo)
+        center, radius = self.chebyshev
+        if radius <= 1e-12:
+            raise GeometryError("polytope has no interior")
+        if self.dim == 1:
+            lo = max(self.b[i] / self.H[i, 0] for i in range(len(self.b)) if self.H[i, 0] < 0)
+            hi = min(self.b[i] / self.H[i, 0] for i in range(len(self.b)) if self.H[i, 0] > 0)
+            return np.array([[lo], [hi]])
+        try:
+            hs = HalfspaceIntersection(np.hstack([self.H, -self.b[:, None]]), center)
+        except QhullError as exc:
+            raise GeometryError("polytope vertices could not be computed (unbounded?)") from exc
+        pts = hs.intersections
+        if not np.all(np.isfinite(pts)):
+            raise GeometryError("polytope is unbounded")
+        return _unique_rows(pts)
+
+    def check_bounded_with_interior(self) -> None:
+        """Raise GeometryError unless the polytope is bounded with non-empty interior."""
+        _, radius = self.chebyshev
+        if radius <= 1e-9:
+            raise GeometryError("polytope is empty or has no interior")
+        n = self.dim
+        for d in np.vstack([np.eye(n), -np.eye(n)]):
+            res = linprog(-d, A_ub=self.H, b_ub=self.b, bounds=[(None, None)] * n, method="highs")
+            if res.status == 3:
+                raise GeometryError("polytope is unbounded")
+
+    # ------------------------------------------------------------ set operations
+    def support(self, D: ArrayLike) -> FloatArray:
+        """Support function ``h(d) = max_{x in P} d . x`` for each row of ``D``."""
+        Dm = np.atleast_2d(np.asarray(D, dtype=float))
+        return (Dm @ self.vertices.T).max(axis=1)
+
+    def contains(self, x: ArrayLike, tol: float = TOL) -> bool | NDArray[np.bool_]:
+        """Membership of one point (n,) or of each row of (N, n)."""
+        X = np.asarray(x, dtype=float)
+        if X.ndim == 1:
+            return bool(np.all(self.H @ X <= self.b + tol))
+        return np.all(X @ self.H.T <= self.b + tol, axis=1)
+
+    def is_subset_of(self, other: "Polytope", tol: float = TOL) -> bool:
+        """``self ⊆ other``, by checking every vertex of ``self``."""
+        return bool(np.all(self.vertices @ other.H.T <= other.b + tol))
+
+    def pontryagin(self, W: "Polytope") -> "Polytope":
+        """``self ⊖ W = {x : H_i x <= b_i - h_W(H_i)}``."""
+        return Polytope(self.H, self.b - W.support(self.H), None if self.box is None else _shrink_box(self, W))
+
+    def intersects(self, other: "Polytope", tol: float = TOL) -> bool:
+        """Whether the two polytopes share a point with positive depth ``tol``.
+
+        Touching boundaries do not count as intersecting, so that adjacent
+        sets (a tube touching an obstacle face) are reported as disjoint.
+        """
+        if self.box is not None and other.box is not None:
+            (l1, h1), (l2, h2) = self.box, other.box
+            return bool(np.all(np.minimum(h1, h2) - np.maximum(l1, l2) > tol))
+        A = np.vstack([self.H, other.H])
+        b = np.concatenate([self.b, other.b])
+        n = self.dim
+        c = np.zeros(n + 1)
+        c[-1] = -1.0
+        res = linprog(c, A_ub=np.hstack([A, np.ones((A.shape[0], 1))]), b_ub=b,
+                      bounds=[(None, None)] * n + [(None, 1.0)], method="highs")
+        return bool(res.status == 0 and -res.fun > tol)
+
+    def translate(self, t: ArrayLike) -> "Polytope":
+        tv = np.asarray(t, dtype=float)
+        box = None if self.box is None else (self.box[0] + tv, self.box[1] + tv)
+        return Polytope(self.H, self.b + self.H @ tv, box)
+
+    def to_dict(self) -> dict:
+        return {"H": self.H.tolist(), "b": self.b.tolist()}
+
+
+# ---------------------------------------------------------------- gauge form of Z
+def gauge_matrix(Z: Polytope) -> FloatArray:
+    """``Hz`` with ``Z = {z : Hz z <= 1}``; requires the origin in the interior of Z."""
+    if np.any(Z.b <= TOL):
+        raise GeometryError("Z must contain the origin in its interior")
+    return Z.H / Z.b[:, None]
+
+
+def tube_hrep(Hz: FloatArray, center: FloatArray, eps: float) -> tuple[FloatArray, FloatArray]:
+    """H-representation of the tube ``center + eps Z`` (``Hz (x - center) <= eps``)."""
+    return Hz, eps + Hz @ center
+
+
+def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope) -> FloatArray:
+    """Smallest ``eps >= 0`` for which ``x + eps Z`` meets ``P`` (its interior), per row of x.
+
+    For an obstacle or a forbidden region ``P`` this is the largest ``eps`` for
+    which the tube ``x + eps Z`` stays clear of it. Closed form when both are
+    boxes, one LP per point otherwise.
+    """
+    X = np.atleast_2d(np.asarray(x, dtype=float))
+    if Z.box is not None and P.box is not None:
+        zlo, zhi = Z.box
+        plo, phi = P.box
+        # x + eps [zlo, zhi] meets [plo, phi] iff x + eps zlo <= phi and x + eps zhi >= plo.
+        need = np.maximum((X - phi) / (-zlo), (plo - X) / zhi)
+        return np.maximum(need.max(axis=1), 0.0)
+    Hz = gauge_matrix(Z)
+    n = X.shape[1]
+    out = np.empty(X.shape[0])
+    # min eps s.t. P.H y <= P.b, Hz (y - x) <= eps.
+    c = np.zeros(n + 1)
+    c[-1] = 1.0
+    A = np.vstack([np.hstack([P.H, np.zeros((P.H.shape[0], 1))]), np.hstack([Hz, -np.ones((Hz.shape[0], 1))])])
+    for i, xi in enumerate(X):
+        b = np.concatenate([P.b, Hz @ xi])
+        res = linprog(c, A_ub=A, b_ub=b, bounds=[(None, None)] * n + [(0, None)], method="highs")
+        out[i] = res.fun if res.status == 0 else np.inf
+    return out
+
+
+def inner_distance(x: ArrayLike, Z: Polytope, P: Polytope) -> FloatArray:
+    """Largest ``eps`` with ``x + eps Z ⊆ P`` (negative when x is outside P), per row of x."""
+    X = np.atleast_2d(np.asarray(x, dtype=float))
+    hz = Z.support(P.H)  # h_Z(H_i) > 0 since 0 is interior to Z
+    return ((P.b[None, :] - X @ P.H.T) / hz[None, :]).min(axis=1)
+
+
+def disturbance_reach_support(A: FloatArray, W: Polytope, D: FloatArray, horizon: int) -> FloatArray:
+    """Support values of the reach sets ``W_l = W ⊕ A W ⊕ ... ⊕ A^{l-1} W``.
+
+    Returns ``S`` of shape (horizon + 1, k) with ``S[l, i] = h_{W_l}(D_i)``
+    ``= sum_{j<l} h_W((A^j)^T D_i)``; ``S[0] = 0``. No vertices of ``W_l`` are built.
+    """
+    k = D.shape[0]
+    S = np.zeros((horizon + 1, k))
+    Dj = D.copy()  # rows are (A^j)^T d_i, i.e. d_i^T A^j
+    for l in range(1, horizon + 1):
+        S[l] = S[l - 1] + W.support(Dj)
+        Dj = Dj @ A
+    return S
+
+
+# ---------------------------------------------------------------- helpers
+def _detect_box(H: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+    n = H.shape[1]
+    if H.shape[0] != 2 * n:
+        return None
+    lo = np.full(n, np.nan)
+    hi = np.full(n, np.nan)
+    for row, off in zip(H, b):
+        nz = np.flatnonzero(np.abs(row) > 1e-12)
+        if nz.size != 1 or abs(abs(row[nz[0]]) - 1.0) > 1e-12:
+            return None
+        i = nz[0]
+        if row[i] > 0:
+            hi[i] = off
+        else:
+            lo[i] = -off
+    if np.any(np.isnan(lo)) or np.any(np.isnan(hi)) or np.any(hi <= lo):
+        return None
+    return lo, hi
+
+
+def _shrink_box(P: Polytope, W: Polytope) -> tuple[FloatArray, FloatArray] | None:
+    lo, hi = P.box  # type: ignore[misc]
+    n = lo.size
+    eye = np.eye(n)
+    new_hi = hi - W.support(eye)
+    new_lo = lo + W.support(-eye)
+    if np.any(new_hi <= new_lo):
+        return None
+    return new_lo, new_hi
+
+
+def _unique_rows(pts: FloatArray, tol: float = 1e-9) -> FloatArray:
+    keep: list[FloatArray] = []
+    for p in pts:
+        if not any(np.max(np.abs(p - q)) < tol for q in keep):
+            keep.append(p)
+    return np.array(keep)
+
+
+def _dedupe_facets(P: Polytope) -> Polytope:
+    rows = np.hstack([P.H, P.b[:, None]])
+    uniq = _unique_rows(rows, 1e-9)
+    return Polytope.from_hrep(uniq[:, :-1], uniq[:, -1])

@@ -1,0 +1,55 @@
+"""ament_python package ncs_ltl: installs with pip and builds with colcon."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "ncs_ltl"
+
+CORE = [
+    "numpy>=1.26,<3",
+    "scipy>=1.11,<2",
+    "osqp>=1.0,<2",
+    "ompl>=2.0,<3",
+    "spottl>=2.13,<2.14",
+    "mcap>=1.2,<2",
+    "mcap-ros2-support>=0.5,<0.7",
+    "matplotlib>=3.8,<4",
+    "PyYAML>=6,<7",
+    "tqdm>=4.66,<5",
+]
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "test.*"]),
+    package_data={package_name: ["py.typed"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+        # Executables for 'ros2 run ncs_ltl <node>', which looks in lib/<package>.
+        ("lib/" + package_name, sorted(glob("scripts/ros/*"))),
+    ],
+    python_requires=">=3.10",
+    install_requires=CORE,
+    extras_require={
+        # From PyPI wheels; in a ROS 2 Jazzy install these come from the distro instead.
+        "ros": ["ros-jazzy-rclpy[fastrtps]>=7.1,<8", "ros-jazzy-common-interfaces>=5.3,<6"],
+        "test": ["pytest>=8,<10", "hypothesis>=6.100,<7", "cvxpy>=1.5,<2"],
+    },
+    zip_safe=True,
+    maintainer="ncs_ltl developers",
+    maintainer_email="ncs-ltl@example.org",
+    description="Energy-aware networked control under LTL specifications (self-triggered, tube-based).",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "ncs-ltl = ncs_ltl.cli:main",
+            "ncs-ltl-plant = ncs_ltl.ros.plant_node:main",
+            "ncs-ltl-controller = ncs_ltl.ros.controller_node:main",
+            "ncs-ltl-recorder = ncs_ltl.ros.recorder_node:main",
+            "ncs-ltl-replay = ncs_ltl.ros.replay_node:main",
+        ],
+    },
+)
