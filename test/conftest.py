@@ -1,0 +1,51 @@
+"""Shared pytest fixtures: the paper's example scenario and its abstraction.
+
+The abstraction of the example is built once per test session (it takes well
+under a second) and saved once, so that every test module can use it:
+
+- ``paper_scenario``: the validated :class:`~ncs_ltl.config.Scenario` of
+  ``config/paper_example.yaml``;
+- ``paper_abstraction``: its :class:`~ncs_ltl.abstraction.system.Abstraction`;
+- ``paper_abstraction_path``: the same abstraction saved to a session-temporary
+  JSON file (treat it as read-only; copy it before corrupting it).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+PAPER_EXAMPLE = REPO / "config" / "paper_example.yaml"
+
+
+@pytest.fixture(scope="session")
+def paper_example_path() -> Path:
+    """Path of ``config/paper_example.yaml``."""
+    return PAPER_EXAMPLE
+
+
+@pytest.fixture(scope="session")
+def paper_scenario():
+    """The validated example scenario (paper Section VI on the project's workspace)."""
+    from ncs_ltl.config import load_scenario
+
+    return load_scenario(PAPER_EXAMPLE)
+
+
+@pytest.fixture(scope="session")
+def paper_abstraction(paper_scenario):
+    """The example's abstraction, built once per session."""
+    from ncs_ltl.abstraction.build import build_abstraction
+
+    return build_abstraction(paper_scenario)
+
+
+@pytest.fixture(scope="session")
+def paper_abstraction_path(paper_abstraction, tmp_path_factory) -> Path:
+    """The example's abstraction saved to a session-temporary file (read-only by convention)."""
+    from ncs_ltl.abstraction.system import save_abstraction
+
+    path = tmp_path_factory.mktemp("abstraction") / "paper_example.abstraction.json"
+    return save_abstraction(paper_abstraction, path)
