@@ -1,0 +1,234 @@
+"""``ncs-ltl report <bag>``: what a recorded networked run did, checked from the bag alone.
+
+From the bag (traffic, the nodes' announcements and the abstraction stored in
+it): transmissions against the periodic scheme and the lower bound of
+IMPLEMENTATION-NOTES section 7, whether the bag holds every message the nodes
+say they sent, ``l*`` statistics, rejected messages, then the guarantees of
+the recorded ground truth re-checked by
+:func:`ncs_ltl.simulation.verify_run` (tube containment, obstacles, the outer
+set, the trace against the plan and, through Spot, the formula), the realised
+disturbances ``w_k = x_{k+1} - A x_k - B u_k`` against ``W``, and the figure
+with the communication instants. Exit status 0 when every check passes, 1
+otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import NcsLtlError
+
+
+@dataclass(frozen=True)
+class BagReport:
+    """The report of one bag (see the module docstring); ``ok`` is the verdict."""
+
+    bag: str
+    truncated: bool
+    complete: bool
+    scenario: str
+    formula: str
+    prefix: tuple[str, ...]
+    cycle: tuple[str, ...]
+    horizon: int
+    steps: int
+    disturbance: str
+    seed: int
+    time_scale: float
+    wall_time_s: float | None
+    transmissions: int
+    periodic: int
+    lower_bound: int | None
+    state_messages: int
+    states_announced: int | None
+    resends: int
+    l_star: dict[str, float]
+    l_star_histogram: dict[int, int]
+    rejected: dict[str, dict[str, int]]
+    tube_exits: int
+    max_tube_violation: float
+    obstacle_hits: int
+    outer_exits: int
+    disturbance_max_excess: float
+    trace: tuple[str, ...]
+    trace_consistent: bool
+    trace_problem: str | None
+    accepted: bool | None
+    figure: str | None
+    problems: tuple[str, ...] = field(default_factory=tuple)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("bag", help="bag folder (or .mcap file) recorded by the recorder node")
+    parser.add_argument("--figure", default=None,
+                        help="where to write the figure (default: <bag>_report.png beside the bag folder)")
+    parser.add_argument("--no-figure", action="store_true", help="do not draw the figure")
+    parser.add_argument("--abstraction", default=None,
+                        help="abstraction file to use instead of the one stored in the bag")
+    parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
+
+
+def make_report(bag: str | Path, *, figure: str | Path | None = None, abstraction: str | Path | None = None,
+                draw: bool = True) -> BagReport:
+    """Read a bag and check the run in it (see the module docstring)."""
+    from ..abstraction.system import from_json_dict, load_abstraction
+    from ..config import scenario_from_dict
+    from ..control import SelfTriggeredController
+    from ..ros.bag import load_run
+    from ..simulation import SimResult, transmission_lower_bound, verify_run
+
+    run = load_run(bag)
+    problems: list[str] = []
+    if abstraction is not None:
+        ab = load_abstraction(abstraction)
+    elif run.abstraction_json is not None:
+        ab = from_json_dict(run.abstraction_json)
+    else:
+        raise NcsLtlError(f"{bag}: the bag holds no abstraction; give one with --abstraction")
+    scenario = scenario_from_dict(ab.scenario_raw)
+    ab.check_scenario(scenario)
+    ctrl_info = run.info("controller", "done") or run.info("controller")
+    plant_start = run.info("plant", "start") or {}
+    plant_done = run.info("plant", "done")
+    if ctrl_info is None:
+        raise NcsLtlError(f"{bag}: no announcement of the controller in the bag (formula and plan unknown)")
+    if ctrl_info.get("scenario_digest") != scenario.digest:
+        raise NcsLtlError(f"{bag}: the controller ran scenario {str(ctrl_info.get('scenario_digest'))[:12]}, "
+                          f"the abstraction is for {scenario.digest[:12]}")
+    formula = str(ctrl_info.get("formula", ""))
+    prefix = tuple(ctrl_info.get("plan", {}).get("prefix", ()))
+    cycle = tuple(ctrl_info.get("plan", {}).get("cycle", ()))
+    horizon = int(ctrl_info.get("horizon", scenario.horizon))
+
+    X, U = run.trajectory()
+    steps = X.shape[0] - 1
+    planned_steps = int(plant_start.get("steps", steps))
+    if run.bag.truncated:
+        problems.append("the bag was cut short (a crashed recorder): the report covers what it holds")
+    if steps != planned_steps:
+        problems.append(f"ground truth ends at k = {steps}, the plant was to run {planned_steps} steps")
+    comm = run.comm_steps
+    states_announced = None
+    if plant_done is not None:
+        states_announced = int(plant_done.get("counters", {}).get("states_sent", -1))
+        if states_announced != len(run.states):
+            problems.append(f"the bag holds {len(run.states)} state messages, the plant sent {states_announced}")
+    else:
+        problems.append("no 'done' announcement of the plant: the run did not finish while recording")
+    recording = run.bag.metadata.get("ncs_ltl.recording", {})
+    complete = recording.get("complete") == "true"
+    if recording and not complete:
+        problems.append("the recorder closed the bag before every announced message arrived")
+    if sum(run.undecodable.values()):
+        problems.append(f"{sum(run.undecodable.values())} malformed messages in the bag: {run.undecodable}")
+
+    packets = run.packets_by_step()
+    lstars = np.array([packets[k].l_star for k in comm if k in packets], dtype=int)
+    hist = {int(v): int(c) for v, c in zip(*np.unique(lstars, return_counts=True))} if lstars.size else {}
+    lstat = ({"mean": float(lstars.mean()), "median": float(np.median(lstars)), "min": int(lstars.min()),
+              "max": int(lstars.max())} if lstars.size else {})
+
+    check = verify_run(scenario, ab, (prefix, cycle), formula or None, X)
+    if check.tube_exits:
+        problems.append(f"{check.tube_exits} steps outside their tube (first k = {check.tube_exit_steps[0]})")
+    if check.obstacle_hits or check.outer_exits:
+        problems.append(f"{check.obstacle_hits} obstacle hits, {check.outer_exits} exits of the outer set")
+    if not check.trace_consistent:
+        problems.append(f"trace: {check.trace_problem}")
+    if check.accepted is False:
+        problems.append("Spot rejects the run's trace for the formula")
+
+    A, B = scenario.model.A, scenario.model.B
+    W = X[1:] - X[:-1] @ A.T - U @ B.T if steps > 0 else np.zeros((0, scenario.n))
+    w_excess = float(np.max(W @ scenario.W.H.T - scenario.W.b)) if steps > 0 else -np.inf
+    if w_excess > 1e-9:
+        problems.append(f"a realised disturbance lies outside W (by {w_excess:.3g}): the plant was not the model")
+
+    controller = SelfTriggeredController(ab, prefix, cycle, horizon, scenario=scenario)
+    bound = transmission_lower_bound(controller, steps)
+
+    figure_path = None
+    if draw:
+        from ..plotting import run_figure
+
+        bag_path = Path(bag)
+        figure_path = Path(figure) if figure else bag_path.parent / f"{bag_path.name}_report.png"
+        result = SimResult(
+            states=X, inputs=U, disturbances=W, comm_steps=comm, l_star=lstars, statuses=("ok",) * lstars.size,
+            packet_times_s=np.zeros(0), loop_time_s=float((plant_done or {}).get("counters", {}).get("wall_time_s", 0)),
+            steps=steps, horizon=horizon, seed=int(plant_start.get("seed", 0)),
+            disturbance=str(plant_start.get("disturbance", "")), periodic=False, prefix=prefix, cycle=cycle)
+        run_figure(scenario, ab, result, figure_path,
+                   title=f"{Path(bag).name}: {formula}, {run.transmissions} transmissions over k in [0, {steps}]")
+
+    rejected = {node: dict(info.get("counters", {}).get("rejected", {}))
+                for node, info in (("plant", plant_done), ("controller", run.info("controller", "done")))
+                if info is not None}
+    return BagReport(
+        bag=str(run.bag.path.parent if run.bag.path.parent.joinpath("metadata.yaml").is_file() else run.bag.path),
+        truncated=run.bag.truncated, complete=complete, scenario=scenario.name, formula=formula,
+        prefix=prefix, cycle=cycle, horizon=horizon, steps=steps,
+        disturbance=str(plant_start.get("disturbance", "")), seed=int(plant_start.get("seed", 0)),
+        time_scale=float(plant_start.get("time_scale", 0.0)),
+        wall_time_s=(plant_done or {}).get("counters", {}).get("wall_time_s"),
+        transmissions=run.transmissions, periodic=steps + 1, lower_bound=bound, state_messages=len(run.states),
+        states_announced=states_announced, resends=run.resends, l_star=lstat, l_star_histogram=hist,
+        rejected=rejected, tube_exits=check.tube_exits, max_tube_violation=check.max_tube_violation,
+        obstacle_hits=check.obstacle_hits, outer_exits=check.outer_exits, disturbance_max_excess=w_excess,
+        trace=check.trace, trace_consistent=check.trace_consistent, trace_problem=check.trace_problem,
+        accepted=check.accepted, figure=str(figure_path) if figure_path else None, problems=tuple(problems),
+    )
+
+
+def _rejections(counts: dict[str, int]) -> str:
+    bad = {k: v for k, v in counts.items() if v}
+    return ", ".join(f"{v} {k}" for k, v in bad.items()) if bad else "none"
+
+
+def run(args: argparse.Namespace) -> int:
+    rep = make_report(args.bag, figure=args.figure, abstraction=args.abstraction, draw=not args.no_figure)
+    if args.json:
+        d = asdict(rep)
+        d["ok"] = rep.ok
+        print(json.dumps(d, indent=2, default=float))
+        return 0 if rep.ok else 1
+    pct = 100.0 * rep.transmissions / rep.periodic
+    trace = " ".join(rep.trace[:12]) + (" ..." if len(rep.trace) > 12 else "")
+    ls = rep.l_star
+    rows = [
+        ("bag", f"{rep.bag} ({'cut short' if rep.truncated else 'complete' if rep.complete else 'incomplete'})"),
+        ("scenario", rep.scenario),
+        ("formula", rep.formula),
+        ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle) + f")^w   H = {rep.horizon}"),
+        ("run", f"{rep.steps} steps, disturbance {rep.disturbance} (seed {rep.seed}), time scale {rep.time_scale:g}"
+                + (f", {rep.wall_time_s:.2f} s" if rep.wall_time_s is not None else "")),
+        ("transmissions", f"{rep.transmissions} over k in [0, {rep.steps}]   periodic {rep.periodic} ({pct:.1f} %)"
+                          + (f"   lower bound {rep.lower_bound}" if rep.lower_bound is not None else "")),
+        ("", f"{rep.state_messages} state messages in the bag, the plant sent "
+             f"{rep.states_announced if rep.states_announced is not None else '?'} ({rep.resends} resends)"),
+        ("l*", (f"mean {ls['mean']:.2f}  median {ls['median']:g}  min {ls['min']}  max {ls['max']}   "
+                + "  ".join(f"{k}:{v}" for k, v in rep.l_star_histogram.items())) if ls else "no packets"),
+        ("rejected", "; ".join(f"{n}: {_rejections(c)}" for n, c in rep.rejected.items()) or "unknown"),
+        ("tubes", f"{rep.tube_exits} exits over {rep.steps + 1} steps (max violation {rep.max_tube_violation:.3g})"),
+        ("workspace", f"{rep.obstacle_hits} obstacle hits, {rep.outer_exits} outer-set exits; "
+                      f"disturbances in W (max excess {rep.disturbance_max_excess:.3g})"),
+        ("trace", f"{trace}   {len(rep.trace)} letters, "
+                  + ("consistent with the plan" if rep.trace_consistent else f"NOT consistent: {rep.trace_problem}")
+                  + {True: "; Spot: satisfies the formula", False: "; Spot: VIOLATES the formula",
+                     None: ""}[rep.accepted]),
+        ("figure", rep.figure or "(not drawn)"),
+        ("verdict", "OK" if rep.ok else "FAILED: " + "; ".join(rep.problems)),
+    ]
+    for k, v in rows:
+        print(f"{k:<14} {v}")
+    return 0 if rep.ok else 1

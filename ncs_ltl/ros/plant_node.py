@@ -1,0 +1,355 @@
+"""The plant node: the disturbed LTI system on the far side of the network (Algorithm 1, plant side).
+
+It simulates ``x_{k+1} = A x_k + B u_k + w_k`` with
+:class:`ncs_ltl.simulation.Plant` and the disturbance of
+:func:`ncs_ltl.simulation.make_disturbance` (draws depend only on the seed and
+``k``, so a networked run and the offline ``simulate`` with the same seed make
+the same transmissions). The protocol, in :class:`PlantProtocol`:
+
+- wait until the controller (and, unless ``wait_for_recorder`` is false, the
+  recorder) are matched on every topic; then send ``x_0``;
+- on a packet that :func:`~ncs_ltl.ros.messages.check_packet` accepts, apply
+  its inputs one per step and send the state again exactly at the step the
+  packet asked for (``k + l*``), and at no other step;
+- a rejected packet (logged, counted, never applied) or no packet within
+  ``packet_timeout`` seconds: resend the state (same ``k``, next sequence
+  number). A stale or duplicated packet is an echo of an earlier request and
+  is only counted;
+- publish the true state and applied input every step on ``/ncs/ground_truth``
+  (not a transmission), so that the bag alone can be checked;
+- ``time_scale`` 0: lockstep, as fast as the exchange allows; ``s > 0``: one
+  step every ``s * step_period`` seconds of wall time (1.0 = real time); in
+  both, no step runs without its input;
+- after step ``steps``: announce ``done`` with its counters on
+  ``/ncs/run_info`` and exit.
+
+Run with ``ros2 run ncs_ltl plant --ros-args --params-file config/plant.yaml``,
+``ncs-ltl-plant --ros-args ...`` or ``python -m ncs_ltl.ros.plant_node --ros-args ...``.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from typing import Any, Sequence
+
+import numpy as np
+from rclpy.node import Node
+from rclpy.task import Future
+
+from ..abstraction.system import load_abstraction
+from ..errors import NcsLtlError
+from ..geometry import Polytope
+from ..simulation import DISTURBANCES, Plant, make_disturbance
+from . import messages as M
+from .common import Announcer, NodeParameterError, Param, declare, file_param, finish, run_node, scenario_for
+
+PARAMS = (
+    Param("abstraction", "out/abstraction.json",
+          "abstraction file: its scenario is simulated when 'scenario' is empty (and the adversary needs it)"),
+    Param("scenario", "", "scenario file ('' = the one stored in the abstraction)"),
+    Param("steps", 800, "number of steps: states x_0 .. x_steps", minimum=0),
+    Param("disturbance", "uniform", f"disturbance model: {', '.join(DISTURBANCES)}"),
+    Param("seed", 0, "seed of the disturbance draws", minimum=0),
+    Param("step_period", 0.0, "seconds per step at time_scale 1 (0 = the scenario's sampling period)", minimum=0),
+    Param("time_scale", 0.0, "wall seconds per step = time_scale * step_period (0 = lockstep, as fast as possible)",
+          minimum=0),
+    Param("packet_timeout", 2.0, "seconds without a valid packet before the state is sent again", minimum=1e-3),
+    Param("wait_for_recorder", True, "wait until a recorder has matched every topic before k = 0"),
+    Param("match_timeout", 60.0, "seconds to wait for the controller (and recorder) before giving up", minimum=0.1),
+)
+
+
+class PlantProtocol:
+    """The plant side of the exchange, without ROS: what to send, what to apply, when.
+
+    Parameters
+    ----------
+    plant : Plant
+        The simulated plant (its ``k`` and ``x`` are the run's).
+    steps : int
+        Last step ``N``: the run produces ``x_0 .. x_N``.
+    U : Polytope
+        Input set (packets with an input outside it are rejected).
+    horizon : int
+        Most inputs a packet may carry.
+    period_ns : int
+        Grid of the header stamps.
+    """
+
+    def __init__(self, plant: Plant, steps: int, U: Polytope, horizon: int, period_ns: int) -> None:
+        self.plant = plant
+        self.steps = steps
+        self.U = U
+        self.m = int(plant.B.shape[1])
+        self.horizon = horizon
+        self.period_ns = period_ns
+        self.pending: deque[np.ndarray] = deque()
+        self.next_comm_step = 0
+        self.waiting_k: int | None = None
+        self.last_k: int | None = None
+        self.last_seq: int | None = None
+        self.state_seq = 0
+        self.gt_seq = 0
+        self.sent_steps: list[int] = []
+        self.counters: dict[str, Any] = {
+            "states_sent": 0, "resends": 0, "timeouts": 0, "ground_truth_sent": 0,
+            "packets_received": 0, "packets_accepted": 0, "rejected": M.counters_template(),
+        }
+
+    # ------------------------------------------------------------ queries
+    @property
+    def k(self) -> int:
+        return self.plant.k
+
+    def state_due(self) -> bool:
+        """The plant is at the step the last packet asked for (or at k = 0) and has not sent yet."""
+        return self.waiting_k is None and self.plant.k == self.next_comm_step and self.last_k != self.plant.k
+
+    def can_step(self) -> bool:
+        return self.waiting_k is None and bool(self.pending) and self.plant.k < self.steps
+
+    @property
+    def finished(self) -> bool:
+        return self.plant.k >= self.steps and self.waiting_k is None and not self.state_due()
+
+    # ------------------------------------------------------------ actions
+    def state_message(self, resend: bool = False) -> Any:
+        """The state message to publish now (a transmission); the plant then waits for its packet."""
+        k = self.plant.k
+        self.waiting_k = k
+        msg = M.state_to_msg(k, self.state_seq, self.plant.x, self.period_ns)
+        self.state_seq += 1
+        self.counters["states_sent"] += 1
+        self.counters["resends"] += int(resend)
+        self.sent_steps.append(k)
+        return msg
+
+    def on_packet(self, msg: Any) -> M.PacketMsg | M.Rejection:
+        """Validate a packet; an accepted one replaces the pending inputs (nothing rejected is applied)."""
+        self.counters["packets_received"] += 1
+        verdict = M.check_packet(msg, M.PacketExpectation(self.waiting_k, self.last_k, self.last_seq, self.m,
+                                                          self.U, self.horizon), self.period_ns)
+        if isinstance(verdict, M.Rejection):
+            self.counters["rejected"][verdict.reason] += 1
+            return verdict
+        self.counters["packets_accepted"] += 1
+        self.pending = deque(verdict.inputs)
+        self.next_comm_step = verdict.next_comm_step
+        self.waiting_k = None
+        self.last_k, self.last_seq = verdict.k, verdict.seq
+        return verdict
+
+    def wants_resend(self, rejection: M.Rejection) -> bool:
+        """Resend after a rejection while waiting; stale and duplicated packets echo earlier requests."""
+        return self.waiting_k is not None and rejection.reason not in ("stale", "duplicate")
+
+    def step(self) -> Any:
+        """Apply the next pending input; returns the ground-truth message of the step taken."""
+        u = self.pending.popleft()
+        msg = M.state_to_msg(self.plant.k, self.gt_seq, self.plant.x, self.period_ns, u)
+        self.plant.step(u)
+        self.gt_seq += 1
+        self.counters["ground_truth_sent"] += 1
+        return msg
+
+    def final_message(self) -> Any:
+        """Ground truth of the last step (no input applied there)."""
+        msg = M.state_to_msg(self.plant.k, self.gt_seq, self.plant.x, self.period_ns)
+        self.gt_seq += 1
+        self.counters["ground_truth_sent"] += 1
+        return msg
+
+
+class PlantNode(Node):
+    """The networked plant (see the module docstring).
+
+    Parameters
+    ----------
+    **kwargs
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ``cli_args``).
+    """
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__("plant", **kwargs)
+        self.done = Future()
+        p = declare(self, PARAMS)
+        self.params = p
+        if p["disturbance"] not in DISTURBANCES:
+            raise NodeParameterError(f"parameter 'disturbance': {p['disturbance']!r} is not one of "
+                                     f"{', '.join(DISTURBANCES)}")
+        self.abstraction = None
+        if p["abstraction"] and (not p["scenario"] or p["disturbance"] == "adversarial"):
+            self.abstraction = load_abstraction(file_param(p["abstraction"], "abstraction"))
+        elif not p["scenario"]:
+            raise NodeParameterError("parameter 'scenario': give a scenario file or an abstraction file")
+        self.scenario = scenario_for(p["scenario"], self.abstraction.scenario_raw if self.abstraction else None)
+        if self.abstraction is not None:
+            self.abstraction.check_scenario(self.scenario)
+        self.period_ns = M.step_period_ns(self.scenario.model.period)
+        period_s = p["step_period"] or self.scenario.model.period or 1.0
+        self.step_interval = p["time_scale"] * period_s
+        self.protocol: PlantProtocol | None = None
+
+        JointState = M.message_class(M.TYPE_STATE)
+        self.state_pub = self.create_publisher(JointState, M.TOPIC_STATE, M.qos_profile(M.TOPIC_STATE))
+        self.gt_pub = self.create_publisher(JointState, M.TOPIC_GROUND_TRUTH, M.qos_profile(M.TOPIC_GROUND_TRUTH))
+        self.packet_sub = self.create_subscription(M.message_class(M.TYPE_PACKET), M.TOPIC_PACKET, self.on_packet,
+                                                   M.qos_profile(M.TOPIC_PACKET))
+        self.create_subscription(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO, self.on_info,
+                                 M.qos_profile(M.TOPIC_RUN_INFO))
+        self.announcer = Announcer(self, "plant", self.period_ns)
+        self.controller_info: dict[str, Any] | None = None
+        self.recorder_ready = False
+        self._t_created = time.monotonic()
+        self._sent_at = 0.0
+        self._t_start = 0.0
+        self._match_timer = self.create_timer(0.02, self._check_matched)
+        self._timeout_timer = None
+        self._step_timer = None
+        self.get_logger().info(f"scenario {self.scenario.name!r}, {p['steps']} steps, disturbance "
+                               f"{p['disturbance']} (seed {p['seed']}), time scale {p['time_scale']:g}")
+
+    # ------------------------------------------------------------ start-up
+    def on_info(self, msg: Any) -> None:
+        try:
+            node, event, values = M.info_from_msg(msg)
+        except M.MessageError:
+            return
+        if node == "controller" and event == "ready":
+            self.controller_info = values
+        elif node == "recorder" and event == "ready":
+            self.recorder_ready = bool(values.get("matched", False))
+
+    def _matched(self) -> bool:
+        rec = 1 if self.params["wait_for_recorder"] else 0
+        info = self.controller_info
+        return (
+            info is not None and int(info.get("packet_subscribers", 0)) >= 1 + rec
+            and self.packet_sub.get_publisher_count() >= 1
+            and self.state_pub.get_subscription_count() >= 1 + rec
+            and (not rec or (self.recorder_ready and self.gt_pub.get_subscription_count() >= 1))
+        )
+
+    def _check_matched(self) -> None:
+        if self.protocol is not None:
+            return
+        if not self._matched():
+            if time.monotonic() - self._t_created > self.params["match_timeout"]:
+                who = "controller" + (" and recorder" if self.params["wait_for_recorder"] else "")
+                raise NcsLtlError(f"no {who} matched within {self.params['match_timeout']:g} s "
+                                  "(are they running on the same ROS_DOMAIN_ID?)")
+            return
+        self._match_timer.cancel()
+        self._start(self.controller_info or {})
+
+    def _start(self, info: dict[str, Any]) -> None:
+        p = self.params
+        if info.get("scenario_digest") != self.scenario.digest:
+            raise NcsLtlError(f"the controller serves scenario {str(info.get('scenario_digest'))[:12]}, "
+                              f"this plant simulates {self.scenario.digest[:12]}: give both the same abstraction")
+        horizon = int(info.get("horizon", self.scenario.horizon))
+        controller = None
+        if p["disturbance"] == "adversarial":  # the adversary needs the tube schedule the controller follows
+            from ..control import SelfTriggeredController
+
+            plan = info.get("plan") or {}
+            controller = SelfTriggeredController(self.abstraction, plan.get("prefix", ()), plan.get("cycle", ()),
+                                                 horizon, scenario=self.scenario)
+        dist = make_disturbance(p["disturbance"], self.scenario.W, p["seed"], controller=controller)
+        self.protocol = PlantProtocol(Plant(self.scenario.model, self.scenario.x0, dist), p["steps"],
+                                      self.scenario.U, horizon, self.period_ns)
+        self.announcer.announce("start", self.describe())
+        self._t_start = time.monotonic()
+        self._timeout_timer = self.create_timer(min(0.05, p["packet_timeout"] / 4), self._check_timeout)
+        if self.step_interval > 0:
+            self._step_timer = self.create_timer(self.step_interval, self._tick)
+        self.get_logger().info("controller" + (" and recorder" if p["wait_for_recorder"] else "")
+                               + " matched: starting at k = 0")
+        self._advance()
+
+    def describe(self) -> dict[str, Any]:
+        p = self.params
+        return {"scenario_digest": self.scenario.digest, "steps": p["steps"], "seed": p["seed"],
+                "disturbance": p["disturbance"], "period_ns": self.period_ns, "time_scale": p["time_scale"],
+                "step_interval_s": self.step_interval, "x0": self.scenario.x0.tolist(),
+                "n": self.scenario.n, "m": self.scenario.m}
+
+    # ------------------------------------------------------------ the run
+    def _send_state(self, resend: bool = False) -> None:
+        assert self.protocol is not None
+        self.state_pub.publish(self.protocol.state_message(resend))
+        self._sent_at = time.monotonic()
+
+    def _advance(self) -> None:
+        """Lockstep: step until the next transmission (or the end); paced runs leave steps to the timer."""
+        proto = self.protocol
+        assert proto is not None
+        while True:
+            if proto.finished:
+                self._end()
+                return
+            if proto.state_due():
+                self._send_state()
+                return
+            if not proto.can_step() or self.step_interval > 0:
+                return
+            self.gt_pub.publish(proto.step())
+
+    def _tick(self) -> None:
+        proto = self.protocol
+        if proto is None or self.done.done():
+            return
+        if proto.can_step():
+            self.gt_pub.publish(proto.step())
+        self._advance()
+
+    def on_packet(self, msg: Any) -> None:
+        proto = self.protocol
+        if proto is None or self.done.done():
+            return
+        verdict = proto.on_packet(msg)
+        if isinstance(verdict, M.Rejection):
+            self.get_logger().warning(f"packet rejected at k = {proto.k}: {verdict}")
+            if proto.wants_resend(verdict):
+                self._send_state(resend=True)
+            return
+        if self.step_interval == 0:
+            self._advance()
+
+    def _check_timeout(self) -> None:
+        proto = self.protocol
+        if proto is None or proto.waiting_k is None or self.done.done():
+            return
+        if time.monotonic() - self._sent_at > self.params["packet_timeout"]:
+            proto.counters["timeouts"] += 1
+            self.get_logger().warning(f"no packet for step {proto.waiting_k} within "
+                                      f"{self.params['packet_timeout']:g} s: sending the state again")
+            self._send_state(resend=True)
+
+    def _end(self) -> None:
+        proto = self.protocol
+        assert proto is not None
+        if self.done.done():
+            return
+        for timer in (self._timeout_timer, self._step_timer):
+            if timer is not None:
+                timer.cancel()
+        self.gt_pub.publish(proto.final_message())
+        wall = time.monotonic() - self._t_start
+        transmissions = len(set(proto.sent_steps))
+        counters = {**proto.counters, "transmissions": transmissions, "wall_time_s": wall}
+        self.announcer.announce("done", {**self.describe(), "counters": counters}, k=proto.k)
+        self.get_logger().info(f"run over at k = {proto.k}: {transmissions} transmissions "
+                               f"({proto.counters['resends']} resends), {wall:.2f} s")
+        finish(self, self.done, 0, [self.gt_pub, self.announcer.publisher])
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    """``ros2 run ncs_ltl plant`` / ``ncs-ltl-plant``."""
+    return run_node("plant", lambda a: PlantNode(), args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
