@@ -353,7 +353,10 @@ class RunCheck:
     trace_problem : str or None
         Why it is not.
     accepted : bool or None
-        Spot: does the lasso ``trace (cycle)^omega`` satisfy the formula (None: no formula given).
+        Spot: does the run's trace, continued by the plan (the rest of its
+        prefix or of the current cycle pass, then the cycle forever; the cycle
+        alone when the trace has left the plan), satisfy the formula (None: no
+        formula given).
     """
 
     steps: int
@@ -489,6 +492,30 @@ def _letters_expected(abstraction: Abstraction, prefix: Sequence[str], cycle: Se
         j += 1
 
 
+def _continuation(prefix: Sequence[str], cycle: Sequence[str], trace: Sequence[str]) -> tuple[str, ...]:
+    """What the plan still has to visit before its cycle starts again, after a run's ``trace``.
+
+    When the trace is a prefix of the plan's word, the rest of the prefix (or
+    of the current pass through the cycle), so that ``trace + continuation +
+    cycle^omega`` is the word the run is on; otherwise nothing (the lasso is
+    the trace followed by the cycle).
+    """
+    head = [r for i, r in enumerate(prefix) if i == 0 or prefix[i - 1] != r]  # the collapsed prefix
+    word = plan_word(prefix, cycle, len(trace))
+    if tuple(trace) != word[:len(trace)]:
+        return ()
+    n = len(trace)
+    if n <= len(head):
+        return tuple(head[n:])
+    if len(set(cycle)) == 1:
+        return ()
+    # letters of the cycle already read in the current pass (the collapsed word repeats the cycle exactly,
+    # except that its first letter merges into the prefix's last when they are equal)
+    start = len(head) - (1 if head and head[-1] == cycle[0] else 0)
+    done = (n - start) % len(cycle)
+    return tuple(cycle[done:]) if done else ()
+
+
 def verify_run(scenario: Scenario, abstraction: Abstraction, plan: Any, formula: str | None,
                states: ArrayLike, *, tol: float = CONTAINMENT_TOL) -> RunCheck:
     """Check a run ``x_0 .. x_{N-1}`` against the plan's tubes, the workspace and the formula.
@@ -553,8 +580,8 @@ def verify_run(scenario: Scenario, abstraction: Abstraction, plan: Any, formula:
         from .planning.ltl import accepts
 
         labels = abstraction.labels
-        accepted = bool(accepts(formula, [labels[r] for r in trace], [labels[r] for r in cycle],
-                                scenario.propositions))
+        lasso = [labels[r] for r in trace + _continuation(prefix, cycle, trace)]
+        accepted = bool(accepts(formula, lasso, [labels[r] for r in cycle], scenario.propositions))
     return RunCheck(
         steps=N, tube_exit_steps=tube_exits, max_tube_violation=float(viol.max()),
         obstacle_hit_steps=tuple(int(k) for k in np.flatnonzero(hits)),

@@ -208,8 +208,9 @@ def test_trace_check_catches_a_run_that_stops_before_a_region(paper_scenario, pa
     bad = verify_run(sc, ab, pl, PAPER_FORMULAS["phi3"], X)
     assert bad.trace == ("R2",) and bad.letters_expected == 3 and not bad.trace_consistent
     assert "reached 3" in bad.trace_problem and bad.tube_exits > 0
-    # ...and Spot agrees it would not satisfy F p3 & F G p4 ending like that? (R2 then the cycle R4): no p3
-    assert bad.accepted is False
+    # Spot judges the trace continued by the plan (R2, then R3, then R4 forever): the formula is not the
+    # problem, the run's lag is; it counts as a trace violation all the same.
+    assert bad.accepted is True and bad.trace_violations == 1
 
 
 def test_spot_rejects_a_trace_that_skips_a_region(paper_scenario, paper_abstraction, plans):
@@ -218,6 +219,13 @@ def test_spot_rejects_a_trace_that_skips_a_region(paper_scenario, paper_abstract
     X = np.array([c["R2"]] * 5 + [c["R4"]] * 5)  # R2 straight to R4: F p3 fails
     chk = verify_run(sc, ab, pl, PAPER_FORMULAS["phi3"], X)
     assert chk.trace == ("R2", "R4") and chk.accepted is False and not chk.trace_consistent
+
+
+def test_a_short_run_is_judged_with_the_plan_continuing_it(paper_scenario, paper_abstraction, plans, good_run):
+    """A run cut before the plan's cycle is reached is still accepted: its trace continues with the plan."""
+    sc, ab, pl = paper_scenario, paper_abstraction, plans["phi3"]
+    cut = verify_run(sc, ab, pl, PAPER_FORMULAS["phi3"], good_run.states[:60])
+    assert cut.ok and len(cut.trace) < len(pl.prefix) + 1
 
 
 def test_obstacle_and_outer_exits_are_caught(paper_scenario, paper_abstraction, plans, good_run):
