@@ -148,7 +148,8 @@ def run_figure(scenario: Scenario, abstraction: "Abstraction", result: "SimResul
 
 
 def paper_figure(scenario: Scenario, abstraction: "Abstraction", results: dict[str, "SimResult"],
-                 path: str | Path, *, tube_pairs: Sequence[tuple[str, str]] = (("R2", "R3"), ("R3", "R4"), ("R4", "R1")),
+                 path: str | Path, *,
+                 tube_pairs: Sequence[tuple[str, str]] = (("R2", "R3"), ("R3", "R4"), ("R4", "R1")),
                  first_steps: int = 40, dpi: int = 130) -> Path:
     """The paper's Figs. 3-4 on this workspace: free space, three pairs' tubes, and one panel per run.
 

@@ -301,7 +301,8 @@ def test_controller_is_a_pure_function_and_restarts_identically(tmp_path):
     path = save_abstraction(ab, tmp_path / "toy.json")
     a = SelfTriggeredController(ab, *PLANS["cycle"], 10)
     rng = np.random.default_rng(11)
-    queries = [(int(k), x) for k in rng.integers(0, 500, size=20) for x in _states_in_tubes(sc, ab, PLANS["cycle"], int(k), 2, rng)]
+    queries = [(int(k), x) for k in rng.integers(0, 500, size=20)
+               for x in _states_in_tubes(sc, ab, PLANS["cycle"], int(k), 2, rng)]
     first = [a.packet(k, x) for k, x in queries]
     a.packet(3, sc.x0 + 10)  # an outside-tube query in between changes nothing
     b = SelfTriggeredController(load_abstraction(path, sc), *PLANS["cycle"], 10)

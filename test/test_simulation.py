@@ -38,9 +38,11 @@ def controllers(paper_scenario, paper_abstraction, plans):
 def test_guarantees_hold_at_every_step(paper_scenario, paper_abstraction, plans, controllers, name, disturbance):
     sc, ab = paper_scenario, paper_abstraction
     pl, ctrl = plans[name], controllers[name]
-    seeds = range(4) if disturbance in ("uniform", "vertices") else range(1)  # zero and adversarial: no randomness
-    for seed in seeds:
-        r = simulate(sc, ab, pl, 500, disturbance, seed, controller=ctrl)
+    # x0 anywhere in R_init is covered by (D.1): start from the scenario's x0, then from corners of R_init
+    R0 = sc.region(ab.init).polytope
+    starts = [sc.x0] + [R0.vertices[i] for i in (0, -1)]
+    for seed, x0 in zip(range(4), starts + [R0.chebyshev[0]]):
+        r = simulate(sc, ab, pl, 500, disturbance, seed, controller=ctrl, x0=x0)
         chk = verify_run(sc, ab, pl, PAPER_FORMULAS[name], r.states)
         assert chk.ok, (chk.tube_exit_steps[:5], chk.obstacle_hit_steps[:5], chk.trace_problem, chk.accepted)
         assert chk.tube_exits == chk.obstacle_hits == chk.outer_exits == 0 and chk.accepted is True

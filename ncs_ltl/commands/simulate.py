@@ -80,7 +80,8 @@ def run(args: argparse.Namespace) -> int:
 
         first = rows[0]
         if args.all:
-            chosen = {r.name: runs[(r.name, disturbances[0], seeds[0])] for r in rows if r.disturbance == disturbances[0]}
+            chosen = {r.name: runs[(r.name, disturbances[0], seeds[0])] for r in rows
+                      if r.disturbance == disturbances[0]}
             out = paper_figure(scenario, abstraction, chosen, args.plot)
         else:
             out = run_figure(scenario, abstraction, runs[(first.name, disturbances[0], seeds[0])], args.plot,
