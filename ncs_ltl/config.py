@@ -50,23 +50,47 @@ class AbstractionSettings:
     Attributes
     ----------
     seed : int
-        Seed for OMPL and every other random choice; same seed, same file.
+        Seed for OMPL and every other random choice; same seed, same file (>= 0).
     planner : str
-        ``"rrtstar"`` or ``"rrt"`` (OMPL geometric planners).
+        ``"rrtstar"``, ``"rrt"`` or ``"rrtconnect"`` (OMPL geometric planners);
+        the path is then shortened with OMPL's ``PathSimplifier.simplifyMax``.
     planner_time : float
-        Seconds OMPL may spend per route.
+        Seconds per route for a wall-clock guard on the planner process (it
+        stops the build with an error after ``30 + 10 * planner_time`` seconds
+        per route). Routes are bounded by iterations, not by time, so that the
+        same seed gives the same routes; this value never changes a route.
+    planner_iterations : int
+        Iteration budget per route attempt: RRT* runs exactly this many (its
+        path is known only when it returns); RRT and RRTConnect stop at their
+        first exact solution and give up after 20 times this many.
     speed_fraction : float
         Fraction of the input bound the nominal trajectory may use (the rest
-        is left to the tube's vertex inputs to reject disturbances).
+        is left to the tube's vertex inputs to reject disturbances); it also
+        sets the nominal's peak speed.
     max_cover_samples : int
         Most start samples tried per pair for Remark 2's cover of ``R_i``.
+    second_stage : bool
+        Communication-aware second stage (IMPLEMENTATION-NOTES section 3): among
+        the solutions of Problem 1 that pass (D.1), hold ``eps_0`` at what (D.1)
+        needs and maximise ``tube_weight * sum_{l>=1} eps_l +
+        margin_weight * sum_l d_l``, with margins ``d_{l+1} >= 0`` by which the
+        vertex inputs land inside ``X_{l+1} - W``. ``False`` keeps the paper's
+        objective (maximise ``eps_0``) alone.
+    tube_weight : float
+        Weight of the tube sizes in the second stage's objective.
+    margin_weight : float
+        Weight of the landing margins in the second stage's objective.
     """
 
     seed: int = 0
     planner: str = "rrtstar"
     planner_time: float = 0.05
+    planner_iterations: int = 300
     speed_fraction: float = 0.5
     max_cover_samples: int = 9
+    second_stage: bool = True
+    tube_weight: float = 1.0
+    margin_weight: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -371,16 +395,29 @@ def _settings(value: Any) -> AbstractionSettings:
     kwargs: dict[str, Any] = {}
     for key, v in d.items():
         default = known[key].default
-        if isinstance(default, bool) or not isinstance(v, type(default)) and not (
-            isinstance(default, float) and isinstance(v, int) and not isinstance(v, bool)
-        ):
+        if isinstance(default, bool):
+            ok = isinstance(v, bool)
+        elif isinstance(v, bool):
+            ok = False  # YAML true/false is not a number
+        elif isinstance(default, float):
+            ok = isinstance(v, (int, float))
+        else:
+            ok = isinstance(v, type(default))
+        if not ok:
             raise ScenarioError(f"abstraction.{key}: expected {type(default).__name__}, got {v!r}")
         kwargs[key] = float(v) if isinstance(default, float) else v
     s = AbstractionSettings(**kwargs)
-    if s.planner not in ("rrtstar", "rrt"):
-        raise ScenarioError(f"abstraction.planner: expected 'rrtstar' or 'rrt', got {s.planner!r}")
-    if s.planner_time <= 0:
+    if s.seed < 0:
+        raise ScenarioError("abstraction.seed: must be a non-negative integer")
+    if s.planner not in ("rrtstar", "rrt", "rrtconnect"):
+        raise ScenarioError(f"abstraction.planner: expected 'rrtstar', 'rrt' or 'rrtconnect', got {s.planner!r}")
+    if not math.isfinite(s.planner_time) or s.planner_time <= 0:
         raise ScenarioError("abstraction.planner_time: must be positive")
+    if s.planner_iterations < 1:
+        raise ScenarioError("abstraction.planner_iterations: must be at least 1")
+    for key in ("tube_weight", "margin_weight"):
+        if not math.isfinite(getattr(s, key)) or getattr(s, key) < 0:
+            raise ScenarioError(f"abstraction.{key}: must be a non-negative number")
     if not 0 < s.speed_fraction <= 1:
         raise ScenarioError("abstraction.speed_fraction: must be in (0, 1]")
     if s.max_cover_samples < 1:

@@ -201,6 +201,29 @@ class Polytope:
         box = None if self.box is None else (self.box[0] + tv, self.box[1] + tv)
         return Polytope(self.H, self.b + self.H @ tv, box)
 
+    def intersection(self, other: "Polytope") -> "Polytope":
+        """``self ∩ other`` (H-representations stacked; may be empty, check before use)."""
+        if self.box is not None and other.box is not None:
+            lo = np.maximum(self.box[0], other.box[0])
+            hi = np.minimum(self.box[1], other.box[1])
+            if np.all(hi > lo):
+                return Polytope.from_box(lo, hi)
+        return Polytope.from_hrep(np.vstack([self.H, other.H]), np.concatenate([self.b, other.b]))
+
+    def minkowski_sum(self, other: "Polytope") -> "Polytope":
+        """``self ⊕ other`` (exact for two boxes; convex hull of vertex sums otherwise)."""
+        if self.box is not None and other.box is not None:
+            return Polytope.from_box(self.box[0] + other.box[0], self.box[1] + other.box[1])
+        V = (self.vertices[:, None, :] + other.vertices[None, :, :]).reshape(-1, self.dim)
+        return Polytope.from_vertices(V)
+
+    def scaled(self, factor: float) -> "Polytope":
+        """``factor * self`` for ``factor > 0``."""
+        if factor <= 0:
+            raise GeometryError("scale factor must be positive")
+        box = None if self.box is None else (factor * self.box[0], factor * self.box[1])
+        return Polytope(self.H, factor * self.b, box)
+
     def to_dict(self) -> dict:
         return {"H": self.H.tolist(), "b": self.b.tolist()}
 
@@ -222,28 +245,54 @@ def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope) -> FloatArray:
     """Smallest ``eps >= 0`` for which ``x + eps Z`` meets ``P`` (its interior), per row of x.
 
     For an obstacle or a forbidden region ``P`` this is the largest ``eps`` for
-    which the tube ``x + eps Z`` stays clear of it. Closed form when both are
-    boxes, one LP per point otherwise.
+    which the tube ``x + eps Z`` stays clear of it (the Z-gauge distance of
+    IMPLEMENTATION-NOTES section 2).
+
+    ``x + eps Z`` meets ``P`` iff ``x`` lies in ``P + (-eps Z)``, whose facet
+    normals in the plane (and for two boxes in any dimension) are among the
+    facet normals of ``P`` and of ``Z``: there the distance has the closed form
+
+    ``max( max_i (H_i x - b_i) / h_Z(-H_i),  max_k (-Hz_k x - h_P(-Hz_k)) )``
+
+    (a separating-axis test), evaluated for all points at once. Otherwise (n >= 3
+    and not both boxes) it is one LP for all points together,
+    ``min sum_r eps_r  s.t.  P.H y_r <= P.b,  Hz (y_r - x_r) <= eps_r``, which
+    separates into one small problem per point.
     """
     X = np.atleast_2d(np.asarray(x, dtype=float))
-    if Z.box is not None and P.box is not None:
-        zlo, zhi = Z.box
-        plo, phi = P.box
-        # x + eps [zlo, zhi] meets [plo, phi] iff x + eps zlo <= phi and x + eps zhi >= plo.
-        need = np.maximum((X - phi) / (-zlo), (plo - X) / zhi)
-        return np.maximum(need.max(axis=1), 0.0)
     Hz = gauge_matrix(Z)
-    n = X.shape[1]
-    out = np.empty(X.shape[0])
-    # min eps s.t. P.H y <= P.b, Hz (y - x) <= eps.
-    c = np.zeros(n + 1)
-    c[-1] = 1.0
-    A = np.vstack([np.hstack([P.H, np.zeros((P.H.shape[0], 1))]), np.hstack([Hz, -np.ones((Hz.shape[0], 1))])])
-    for i, xi in enumerate(X):
-        b = np.concatenate([P.b, Hz @ xi])
-        res = linprog(c, A_ub=A, b_ub=b, bounds=[(None, None)] * n + [(0, None)], method="highs")
-        out[i] = res.fun if res.status == 0 else np.inf
-    return out
+    if X.shape[0] == 0:
+        return np.zeros(0)
+    if X.shape[1] <= 2 or (Z.box is not None and P.box is not None):
+        return _separating_axis_distance(X, Z, Hz, P)
+    return _distance_lp(X, Hz, P)
+
+
+def _separating_axis_distance(X: FloatArray, Z: Polytope, Hz: FloatArray, P: Polytope) -> FloatArray:
+    # Facets of P: x + eps Z reaches {H_i y <= b_i} iff H_i x - eps h_Z(-H_i) <= b_i.
+    from_p = (X @ P.H.T - P.b[None, :]) / Z.support(-P.H)[None, :]
+    # Facets of Z: P reaches {Hz_k (y - x) <= eps} iff min_{y in P} Hz_k y - Hz_k x <= eps.
+    from_z = -(X @ Hz.T) - P.support(-Hz)[None, :]
+    need = np.maximum(from_p.max(axis=1), from_z.max(axis=1))
+    return np.maximum(need, 0.0)
+
+
+def _distance_lp(X: FloatArray, Hz: FloatArray, P: Polytope) -> FloatArray:
+    from scipy import sparse
+
+    N, n = X.shape
+    kp, kz = P.H.shape[0], Hz.shape[0]
+    # Per point r the variables are (y_r, eps_r); the blocks do not interact.
+    block = sparse.bmat([[sparse.csr_matrix(P.H), None],
+                         [sparse.csr_matrix(Hz), sparse.csr_matrix(-np.ones((kz, 1)))]], format="csr")
+    A = sparse.block_diag([block] * N, format="csr")
+    b = np.hstack([np.broadcast_to(P.b, (N, kp)), X @ Hz.T]).reshape(-1)
+    c = np.tile(np.r_[np.zeros(n), 1.0], N)
+    lb = np.tile(np.r_[np.full(n, -np.inf), 0.0], N)
+    res = linprog(c, A_ub=A, b_ub=b, bounds=np.column_stack([lb, np.full(N * (n + 1), np.inf)]), method="highs")
+    if res.status != 0:
+        raise GeometryError(f"gauge distance LP failed ({res.message})")
+    return np.maximum(res.x.reshape(N, n + 1)[:, -1], 0.0)
 
 
 def inner_distance(x: ArrayLike, Z: Polytope, P: Polytope) -> FloatArray:

@@ -11,7 +11,7 @@ File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/1"``)::
       "states": ["R1", ...], "labels": {"R1": "p1", ...}, "init": "R2",
       "transitions": [ {
           "source": "R1", "target": "R2", "exists": true, "reason": null,
-          "L": 57, "time_s": 0.01,
+          "L": 57,
           "checks": {"lp_status": "optimal", "eps0": 0.6, "D1": true, "D2": true, ...},
           "samples": [ {                               # Remark 2: initial tubes cover R_i
               "centers": [[...]] (L+1, n), "eps": [...] (L+1,),
@@ -19,14 +19,16 @@ File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/1"``)::
               "route": [[...]] (r, n), "margins": [...] (L,) } ] }, ... ],
       "self_loops": [ {"region": "R1", "exists": true, "reason": null,
                        "vertices": [[...]] (q, n), "vertex_inputs": [[...]] (q, m)} ],
-      "seed": 0, "build_time_s": 0.8, "package_version": "0.1.0"
+      "seed": 0, "package_version": "0.1.0"
     }
 
 Tube ``l`` of a sample is ``X_l = {x : Hz (x - centers[l]) <= eps[l]}`` with
 ``Z = {z : Hz z <= 1}``; its vertex ``s`` is ``centers[l] + eps[l] * Z_vertices[s]``
 and ``vertex_inputs[l, s]`` is the input ``u*_{s,l}`` of Problem 1 at that vertex.
 All samples of one transition share the same ``L``. Floats are written with
-``repr`` precision, so a save/load round trip is exact.
+``repr`` precision, so a save/load round trip is exact. Timings are not stored
+(they live on the in-memory objects only), so that the same scenario and seed
+give the same file byte for byte.
 """
 
 from __future__ import annotations
@@ -154,7 +156,7 @@ def to_json_dict(ab: Abstraction) -> dict:
         "transitions": [
             {
                 "source": t.source, "target": t.target, "exists": t.exists, "reason": t.reason,
-                "L": t.L, "time_s": t.time_s, "checks": t.checks,
+                "L": t.L, "checks": t.checks,
                 "samples": [
                     {
                         "centers": _arr(s.centers), "eps": _arr(s.eps),
@@ -172,7 +174,6 @@ def to_json_dict(ab: Abstraction) -> dict:
             for s in ab.self_loops.values()
         ],
         "seed": ab.seed,
-        "build_time_s": ab.build_time_s,
     }
 
 
@@ -218,7 +219,7 @@ def from_json_dict(d: Any) -> Abstraction:
             )
             transitions[(t["source"], t["target"])] = Transition(
                 t["source"], t["target"], bool(t["exists"]), t["reason"], int(t["L"]), samples,
-                dict(t["checks"]), float(t["time_s"]))
+                dict(t["checks"]), float(t.get("time_s", 0.0)))
         loops = {
             s["region"]: SelfLoop(s["region"], bool(s["exists"]), s["reason"], f(s["vertices"]), f(s["vertex_inputs"]))
             for s in d["self_loops"]

@@ -1,0 +1,243 @@
+"""Build the abstraction of a scenario: the finite transition system of Section IV with its tubes.
+
+For every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Section IV-B):
+
+1. an OMPL route in ``X_ij`` from the Chebyshev centre of ``R_i`` to that of
+   ``R_j``, keeping the largest clearance the corridor allows
+   (:mod:`~ncs_ltl.abstraction.trajectory`; all routes of a build are planned in
+   one forked child process, see there);
+2. a dynamically feasible nominal trajectory along it (OSQP);
+3. ``eps_bar_l`` at every nominal state, Problem 1 (HiGHS), (D.1); when one
+   tube cannot contain ``R_i``, Remark 2's cover: ``R_i`` is split into ``k^n``
+   grid pieces, one start sample per piece, all with the same ``L``;
+4. the communication-aware second stage and (D.2)
+   (:mod:`~ncs_ltl.abstraction.tubes`).
+
+A pair for which this fails is kept as a missing transition with its reason:
+``"no route"`` (no OMPL route or no feasible nominal trajectory along it),
+``"LP infeasible"``, ``"D.1 fails"`` or ``"D.2 fails"``. Each step is retried
+with a slower nominal (``L`` times 1.5, then 2.25) before giving up. Self-loops
+come from :mod:`~ncs_ltl.abstraction.invariance`.
+
+Nothing here draws random numbers except OMPL (seeded), so the same scenario and
+seed give the same file, byte for byte.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from ..config import Region, Scenario
+from ..geometry import gauge_matrix
+from .invariance import self_loops
+from .system import Abstraction, Transition, TubeSample
+from .trajectory import FreeSpace, Nominal, Route, nominal_trajectory, plan_routes, route_jobs_for, steps_for
+from .tubes import (
+    TUBE_TOL, TubeProblem, check_d2, cover_pieces, d2_caps, eps0_needed, solve_problem1, solve_second_stage,
+)
+
+#: ``progress(done, total, label)`` is called after each unit of work.
+Progress = Callable[[int, int, str], None]
+
+#: Slow-downs of the nominal trajectory tried in turn (L grows by these factors).
+SLOWDOWNS = (1.0, 1.5, 2.25)
+
+# Order in which failure reasons are reported: the furthest stage reached wins.
+_REASON_RANK = {"no route": 0, "LP infeasible": 1, "D.1 fails": 2, "D.2 fails": 3}
+
+
+def free_space(scenario: Scenario, i: int, j: int) -> FreeSpace:
+    """``X_ij``: the free space minus every region of interest other than ``R_i`` and ``R_j``."""
+    blocking = [o.polytope for o in scenario.obstacles]
+    blocking += [r.polytope for k, r in enumerate(scenario.regions) if k not in (i, j)]
+    return FreeSpace(scenario.Z, scenario.outer, tuple(blocking))
+
+
+@dataclass(frozen=True, eq=False)
+class _Attempt:
+    """Outcome of one slow-down level for one pair."""
+
+    samples: tuple[TubeSample, ...] | None
+    reason: str | None
+    checks: dict
+
+
+def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> Abstraction:
+    """Compute the transition system of ``scenario`` with its tubes and vertex inputs.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A validated scenario.
+    progress : callable, optional
+        ``progress(done, total, label)``, called after the routes are planned and
+        after each pair and each self-loop.
+
+    Returns
+    -------
+    Abstraction
+        Every ordered pair as a :class:`Transition` (``exists`` with its reason
+        when not), every region's :class:`SelfLoop`.
+    """
+    t_start = time.perf_counter()
+    regions = scenario.regions
+    N = len(regions)
+    pairs = [(i, j) for i in range(N) for j in range(N) if i != j]
+    total = 1 + len(pairs) + N
+    done = 0
+
+    def tick(label: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total, label)
+
+    centres = [r.polytope.chebyshev[0] for r in regions]
+    spaces = {(i, j): free_space(scenario, i, j) for (i, j) in pairs}
+    t_jobs = time.perf_counter()
+    jobs = [route_jobs_for(spaces[(i, j)], centres[i], centres[j]) for (i, j) in pairs]
+    routes = plan_routes(jobs, scenario.abstraction)
+    route_overhead = (time.perf_counter() - t_jobs - sum(r.time_s for r in routes)) / max(len(pairs), 1)
+    tick("routes")
+
+    transitions: dict[tuple[str, str], Transition] = {}
+    for (i, j), route in zip(pairs, routes):
+        t0 = time.perf_counter()
+        tr = _analyse_pair(scenario, regions[i], regions[j], spaces[(i, j)], route)
+        elapsed = time.perf_counter() - t0 + route.time_s + route_overhead
+        transitions[(tr.source, tr.target)] = Transition(
+            tr.source, tr.target, tr.exists, tr.reason, tr.L, tr.samples, tr.checks, time_s=elapsed)
+        tick(f"{tr.source}->{tr.target}")
+
+    loops = {}
+    for name, loop in self_loops(scenario).items():
+        loops[name] = loop
+        tick(f"{name}->{name}")
+
+    return Abstraction(
+        scenario_digest=scenario.digest,
+        scenario_raw=scenario.raw,
+        A=scenario.model.A.copy(),
+        B=scenario.model.B.copy(),
+        Z_vertices=scenario.Z.vertices.copy(),
+        states=tuple(r.name for r in regions),
+        labels={r.name: r.proposition for r in regions},
+        init=scenario.init_region.name,
+        transitions=transitions,
+        self_loops=loops,
+        seed=scenario.abstraction.seed,
+        build_time_s=time.perf_counter() - t_start,
+    )
+
+
+# ---------------------------------------------------------------- one pair
+def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: Route) -> Transition:
+    checks: dict = {
+        "route_clearance": route.clearance,
+        "planner_iterations": route.iterations,
+    }
+    if route.waypoints is None:
+        checks.update(D1=False, D2=False)
+        return Transition(Ri.name, Rj.name, False, "no route", 0, (), checks)
+    best: _Attempt | None = None
+    for slowdown in SLOWDOWNS:
+        attempt = _attempt(scenario, Ri, Rj, free, route.waypoints, slowdown)
+        if attempt.samples is not None:
+            checks.update(attempt.checks)
+            L = attempt.samples[0].L
+            return Transition(Ri.name, Rj.name, True, None, L, attempt.samples, checks)
+        if best is None or _REASON_RANK[attempt.reason] > _REASON_RANK[best.reason]:  # type: ignore[index]
+            best = attempt
+    assert best is not None
+    checks.update(best.checks)
+    return Transition(Ri.name, Rj.name, False, best.reason, 0, (), checks)
+
+
+def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: np.ndarray,
+             slowdown: float) -> _Attempt:
+    s = scenario.abstraction
+    Hz = gauge_matrix(scenario.Z)
+    Zv = scenario.Z.vertices
+    hW = scenario.W.support(Hz)
+    start = route[0]
+    base = {"slowdown": slowdown}
+
+    def problem(nom: Nominal) -> TubeProblem:
+        eps_bar = free.clearance(nom.centers)
+        return TubeProblem(scenario.model.A, scenario.model.B, Hz, Zv, hW, scenario.U, Rj.polytope,
+                           nom.centers, eps_bar)
+
+    # --- one sample from the Chebyshev centre.
+    L = steps_for(route, scenario.model, scenario.U, s.speed_fraction, slowdown)
+    nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
+    if nom is None:
+        return _Attempt(None, "no route", {**base, "nominal": "QP infeasible", "D1": False, "D2": False})
+    tp = problem(nom)
+    need = eps0_needed(start, Ri.polytope.vertices, Hz)
+    sol, asm = solve_problem1(tp)
+    checks = {**base, "nominal": "ok", "lp_status": sol.status, "eps0": float(sol.eps[0]), "eps0_needed": need,
+              "samples": 1}
+    if not sol.ok:
+        return _Attempt(None, "LP infeasible", {**checks, "D1": False, "D2": False})
+    if sol.eps[0] >= need - TUBE_TOL:
+        sample, d2 = _finish(scenario, Ri, Rj, tp, asm, sol, nom, route, min(need, float(sol.eps[0])))
+        checks.update(D1=True, D2=d2, cover="single tube")
+        if not d2:
+            return _Attempt(None, "D.2 fails", checks)
+        return _Attempt((sample,), None, checks)
+
+    # --- Remark 2: k^n pieces of R_i, one start sample each, all with the same L.
+    n = scenario.n
+    reason, cover_checks = "D.1 fails", {**checks, "D1": False, "D2": False}
+    k = 2
+    while k ** n <= s.max_cover_samples:
+        pieces = cover_pieces(Ri.polytope, k)
+        sample_routes = [np.vstack([pc.start, route]) for pc in pieces]  # piece centre -> R_i centre -> route
+        L = max(steps_for(r, scenario.model, scenario.U, s.speed_fraction, slowdown) for r in sample_routes)
+        samples: list[TubeSample] = []
+        eps0s: list[float] = []
+        ok = True
+        for pc, r in zip(pieces, sample_routes):
+            nom_m = nominal_trajectory(scenario.model, scenario.U, free, r, pc.start, r[-1], L, s.speed_fraction)
+            if nom_m is None:
+                ok = False
+                break
+            tp_m = problem(nom_m)
+            need_m = eps0_needed(pc.start, pc.vertices, Hz)
+            sol_m, asm_m = solve_problem1(tp_m)
+            if not sol_m.ok or sol_m.eps[0] < need_m - TUBE_TOL:
+                ok = False
+                break
+            sample, d2 = _finish(scenario, Ri, Rj, tp_m, asm_m, sol_m, nom_m, r, min(need_m, float(sol_m.eps[0])))
+            if not d2:
+                ok, reason = False, "D.2 fails"
+                break
+            samples.append(sample)
+            eps0s.append(float(sol_m.eps[0]))
+        if ok:
+            return _Attempt(tuple(samples), None, {
+                **checks, "eps0": min(eps0s), "samples": len(samples), "D1": True, "D2": True,
+                "cover": f"{k}^{n} grid pieces of {Ri.name}"})
+        k += 1
+    return _Attempt(None, reason, cover_checks)
+
+
+def _finish(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, asm, sol, nom: Nominal,
+            route: np.ndarray, eps0: float) -> tuple[TubeSample, bool]:
+    """Second stage (if enabled) and (D.2) for one sample that passed (D.1)."""
+    s = scenario.abstraction
+    final = sol
+    if s.second_stage:
+        caps = d2_caps(tp.centers, sol.eps, scenario.Z, Ri.polytope, Rj.polytope)
+        second = solve_second_stage(tp, asm, eps0, caps, s.tube_weight, s.margin_weight)
+        if second.ok:
+            final = second
+    d2 = check_d2(tp.centers, final.eps, scenario.Z, Ri.polytope, Rj.polytope)
+    sample = TubeSample(
+        centers=tp.centers.copy(), eps=final.eps.copy(), vertex_inputs=final.vertex_inputs.copy(),
+        nominal_inputs=nom.inputs.copy(), route=np.asarray(route, dtype=float).copy(), margins=final.margins.copy())
+    return sample, d2

@@ -1,0 +1,484 @@
+"""Trajectory generation (paper Section IV-B-1): an OMPL route, then a feasible nominal trajectory.
+
+Two adapters live here, one per outside library:
+
+- **OMPL** plans a geometric route in the free space ``X_ij`` (outer polytope
+  minus obstacles minus the regions other than ``R_i``, ``R_j``) that keeps a
+  clearance ``c`` from every blocking set, measured in the Z-gauge (so the route
+  is the centre line of tubes of size at least ``c``). The clearance level is
+  the bottleneck of the best corridor, found beforehand on a grid.
+- **OSQP** turns the route into a dynamically feasible nominal trajectory
+  ``xhat_{k+1} = A xhat_k + B uhat_k`` with ``uhat_k`` in the shrunk input set
+  ``speed_fraction * U``, ``xhat_0`` the start, ``xhat_L`` the goal, tracking a
+  smooth time-parametrisation of the route and staying in a corridor around it.
+
+Determinism. OMPL's random seed can be set only once per process and a
+time-bounded planner is not reproducible. All routes of one build are therefore
+planned in a forked child process (``multiprocessing`` context ``"fork"``) that
+imports OMPL, sets the seed first, uses planners with an iteration budget (RRT*
+runs ``planner_iterations`` iterations; RRT and RRTConnect stop at their first
+exact solution, or give up after 20 times that), checks motions exactly (a
+segment-versus-polytope test instead of sampling), simplifies each path with
+``PathSimplifier.simplifyMax``, sends the waypoints back and leaves through
+``os._exit`` (what ``multiprocessing`` does after a forked target returns). The
+parent never imports OMPL, two builds in one process give the same routes, and
+the nanobind reference-leak report (printed at interpreter teardown of a process
+that imported OMPL) never runs.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import time
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage, sparse
+
+from ..config import AbstractionSettings
+from ..dynamics import LTIModel
+from ..errors import SolverError
+from ..geometry import Polytope, distance_to_blocking, gauge_matrix, inner_distance
+
+FloatArray = NDArray[np.float64]
+
+
+# ---------------------------------------------------------------- free space X_ij
+@dataclass(frozen=True, eq=False)
+class FreeSpace:
+    """The free space ``X_ij`` seen from tubes of shape ``Z``.
+
+    Attributes
+    ----------
+    Z : Polytope
+        Tube shape (origin in its interior).
+    outer : Polytope
+        Outer polytope of the workspace.
+    blocking : tuple of Polytope
+        Obstacles and the regions of interest other than ``R_i``, ``R_j``.
+    """
+
+    Z: Polytope
+    outer: Polytope
+    blocking: tuple[Polytope, ...]
+
+    def clearance(self, X: FloatArray) -> FloatArray:
+        """``eps_bar(x) = max{eps : x + eps Z in X_ij}`` for each row of ``X`` (paper eq. barvarepsilon).
+
+        The smallest Z-gauge distance to a blocking set or to the complement of
+        the outer polytope; negative when ``x`` is outside the outer polytope,
+        zero inside a blocking set.
+        """
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        out = inner_distance(X, self.Z, self.outer)
+        for P in self.blocking:
+            out = np.minimum(out, distance_to_blocking(X, self.Z, P))
+        return out
+
+    def inflated(self, c: float) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Sets of points whose tube ``x + c Z`` leaves ``X_ij``, as stacked H-representations.
+
+        Returns ``(H, b, starts, Ho, bo)``: ``x`` is blocked when for some set
+        ``g`` all rows ``starts[g] <= r < starts[g+1]`` give ``H_r x < b_r``
+        (``x`` inside the blocking set grown by ``-c Z``), or when some row of
+        ``Ho x <= bo`` (the outer polytope shrunk by ``c Z``) fails.
+        """
+        Hs, bs, starts = [], [], []
+        negZ = Polytope.from_hrep(-self.Z.H, self.Z.b)
+        for P in self.blocking:
+            G = P if c <= 0 else P.minkowski_sum(negZ.scaled(c))
+            starts.append(sum(h.shape[0] for h in Hs))
+            Hs.append(G.H)
+            bs.append(G.b)
+        n = self.outer.dim
+        H = np.vstack(Hs) if Hs else np.zeros((0, n))
+        b = np.concatenate(bs) if bs else np.zeros(0)
+        bo = self.outer.b - max(c, 0.0) * self.Z.support(self.outer.H)
+        return H, b, np.asarray(starts, dtype=np.int64), self.outer.H.copy(), bo
+
+
+def bottleneck_clearance(free: FreeSpace, start: FloatArray, goal: FloatArray, max_cells: int = 40000) -> float:
+    """Largest ``c`` for which ``start`` and ``goal`` are joined on a grid by points of clearance ``>= c``.
+
+    A coarse estimate (face-connected grid over the outer polytope's bounding
+    box, bisection on ``c`` with :func:`scipy.ndimage.label`) that picks the
+    clearance level at which OMPL then plans. Returns 0 when the two are not
+    joined on the grid at any positive clearance.
+    """
+    V = free.outer.vertices
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    n = lo.size
+    per_axis = int(np.clip(round(max_cells ** (1.0 / n)), 8, 200))
+    axes = [np.linspace(lo[i], hi[i], per_axis) for i in range(n)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n)
+    clear = free.clearance(grid).reshape((per_axis,) * n)
+    step = (hi - lo) / (per_axis - 1)
+    idx_s = tuple(np.clip(np.rint((start - lo) / step).astype(int), 0, per_axis - 1))
+    idx_g = tuple(np.clip(np.rint((goal - lo) / step).astype(int), 0, per_axis - 1))
+    top = float(min(clear[idx_s], clear[idx_g]))
+    if top <= 0:
+        return 0.0
+
+    def joined(c: float) -> bool:
+        labels, _ = ndimage.label(clear >= c)
+        return bool(labels[idx_s] != 0 and labels[idx_s] == labels[idx_g])
+
+    if joined(top):
+        return top
+    low, high = 0.0, top
+    if not joined(1e-9):
+        return 0.0
+    for _ in range(14):
+        mid = 0.5 * (low + high)
+        if joined(mid):
+            low = mid
+        else:
+            high = mid
+    return low
+
+
+# ---------------------------------------------------------------- routes (OMPL, in a child process)
+@dataclass(frozen=True, eq=False)
+class RouteJob:
+    """One route query for the planner child.
+
+    Attributes
+    ----------
+    start, goal : ndarray, shape (n,)
+    lo, hi : ndarray, shape (n,)
+        State-space bounds (bounding box of the outer polytope).
+    clearances : tuple of float
+        Clearance levels tried in order, each with its inflated sets.
+    sets : tuple
+        For each clearance, ``FreeSpace.inflated(c)``.
+    """
+
+    start: FloatArray
+    goal: FloatArray
+    lo: FloatArray
+    hi: FloatArray
+    clearances: tuple[float, ...]
+    sets: tuple[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], ...]
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """A planned route: waypoints from start to goal, or ``None`` with the reason.
+
+    Attributes
+    ----------
+    waypoints : ndarray, shape (r, n), or None
+    clearance : float
+        Clearance level (Z-gauge) the route was planned with.
+    iterations : int
+        Planner iterations used in the successful attempt (all attempts when failed).
+    time_s : float
+        Planning time in the child process.
+    """
+
+    waypoints: FloatArray | None
+    clearance: float
+    iterations: int
+    time_s: float = 0.0
+
+
+def plan_routes(jobs: Sequence[RouteJob], settings: AbstractionSettings) -> list[Route]:
+    """Plan every route in one forked child process (see the module docstring)."""
+    if not jobs:
+        return []
+    ctx = multiprocessing.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_planner_child, args=(send, list(jobs), settings), daemon=True)
+    proc.start()
+    send.close()
+    try:
+        # A wall-clock guard only: attempts are bounded by iterations, so time never changes a route.
+        guard = 30.0 + 10.0 * settings.planner_time * len(jobs)
+        if not recv.poll(guard):
+            raise SolverError(f"route planner (OMPL) did not answer within {guard:.0f} s")
+        status, payload = recv.recv()
+    except (EOFError, OSError):
+        raise SolverError("route planner (OMPL) process died") from None
+    finally:
+        recv.close()
+        proc.join(timeout=5.0)
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+    if status != "ok":
+        raise SolverError(f"route planner (OMPL) failed: {payload}")
+    return [Route(None if w is None else np.asarray(w, dtype=float), c, it, t) for (w, c, it, t) in payload]
+
+
+def _planner_child(conn, jobs: list[RouteJob], settings: AbstractionSettings) -> None:  # pragma: no cover - child
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+
+        ou.RNG.setSeed(int(settings.seed) + 1)  # before any sampling; OMPL rejects seed 0
+        ou.setLogLevel(ou.LOG_NONE)
+        out = []
+        for job in jobs:
+            t0 = time.perf_counter()
+            out.append(_plan_one(ob, og, job, settings) + (time.perf_counter() - t0,))
+        conn.send(("ok", out))
+    except BaseException as exc:  # noqa: BLE001 - everything is reported to the parent as one line
+        conn.send(("error", f"{type(exc).__name__}: {exc}"))
+    finally:
+        conn.close()
+
+
+def segment_clear(a: FloatArray, b: FloatArray, H: FloatArray, bvec: FloatArray, starts: FloatArray,
+                  tol: float = 1e-9) -> bool:
+    """Whether the segment ``[a, b]`` misses the interior of every set ``{H_g x < b_g}`` (Cyrus-Beck clipping).
+
+    For each set, the parameters ``t in [0, 1]`` with ``H_r (a + t (b - a)) < b_r``
+    for all its rows form one interval; the segment is clear when every
+    interval is empty. Exact, and vectorised over all rows of all sets.
+    """
+    if starts.size == 0:
+        return True
+    d = b - a
+    num = bvec - H @ a
+    den = H @ d
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = num / den
+    lo = np.where(den < -1e-15, t, -np.inf)
+    hi = np.where(den > 1e-15, t, np.inf)
+    lo = np.where((np.abs(den) <= 1e-15) & (num <= tol), np.inf, lo)  # parallel row with a outside
+    t_lo = np.maximum(np.maximum.reduceat(lo, starts), 0.0)
+    t_hi = np.minimum(np.minimum.reduceat(hi, starts), 1.0)
+    return bool(np.all(t_hi - t_lo <= tol))
+
+
+def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: no cover - child
+    n = job.start.size
+    total_iterations = 0
+    budget = settings.planner_iterations if settings.planner == "rrtstar" else 20 * settings.planner_iterations
+    for c, (H, b, starts, Ho, bo) in zip(job.clearances, job.sets):
+        space = ob.RealVectorStateSpace(n)
+        bounds = ob.RealVectorBounds(n)
+        for i in range(n):
+            bounds.setLow(i, float(job.lo[i]))
+            bounds.setHigh(i, float(job.hi[i]))
+        space.setBounds(bounds)
+        si = ob.SpaceInformation(space)
+        tol = 1e-9
+
+        def point(state) -> FloatArray:
+            return np.fromiter((state[i] for i in range(n)), dtype=float, count=n)
+
+        def valid_point(x: FloatArray, H=H, b=b, starts=starts, Ho=Ho, bo=bo) -> bool:
+            if np.any(Ho @ x > bo + tol):
+                return False
+            if starts.size == 0:
+                return True
+            # Inside a grown blocking set when every row of that set is strictly negative.
+            return bool(np.all(np.maximum.reduceat(H @ x - b, starts) >= -tol))
+
+        class Motion(ob.MotionValidator):
+            # Exact segment test instead of OMPL's sampling along the segment: one numpy
+            # call per motion, and no corner of an inflated obstacle is ever cut.
+            def checkMotion(self, s1, s2, H=H, b=b, starts=starts) -> bool:
+                x1, x2 = point(s1), point(s2)
+                return valid_point(x2) and segment_clear(x1, x2, H, b, starts)
+
+        si.setStateValidityChecker(lambda state: valid_point(point(state)))
+        motion = Motion(si)
+        si.setMotionValidator(motion)
+        si.setup()
+        if not (valid_point(job.start) and valid_point(job.goal)):
+            continue
+        s, g = space.allocState(), space.allocState()
+        for i in range(n):
+            s[i] = float(job.start[i])
+            g[i] = float(job.goal[i])
+        pdef = ob.ProblemDefinition(si)
+        pdef.setStartAndGoalStates(s, g)
+        planner = {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}[settings.planner](si)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        count = [0]
+        anytime = settings.planner == "rrtstar"
+
+        def stop(count=count, pdef=pdef) -> bool:
+            # RRT* reports its path only when solve() returns, so it runs its whole budget;
+            # RRT and RRTConnect stop at their first exact solution.
+            count[0] += 1
+            return count[0] > budget or (not anytime and pdef.hasExactSolution())
+
+        planner.solve(ob.PlannerTerminationCondition(stop))
+        total_iterations += count[0]
+        if not pdef.hasExactSolution():
+            continue
+        path = pdef.getSolutionPath()
+        og.PathSimplifier(si).simplifyMax(path)
+        W = np.array([point(path.getState(k)) for k in range(path.getStateCount())])
+        W[0], W[-1] = job.start, job.goal
+        return W.tolist(), float(c), int(count[0])
+    return None, 0.0, int(total_iterations)
+
+
+def route_jobs_for(free: FreeSpace, start: FloatArray, goal: FloatArray) -> RouteJob:
+    """The route query from ``start`` to ``goal`` in ``free``, with its ladder of clearance levels."""
+    V = free.outer.vertices
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    c_star = bottleneck_clearance(free, start, goal)
+    Hz = gauge_matrix(free.Z)
+    # Grid spacing in Z-gauge units: the grid estimate may be off by about one cell.
+    n = start.size
+    per_axis = int(np.clip(round(40000 ** (1.0 / n)), 8, 200))
+    cell = (hi - lo) / (per_axis - 1)
+    slack = float(np.max(np.abs(Hz) @ cell))
+    first = max(0.9 * (c_star - slack), 0.0)
+    ladder = [c for c in (first, 0.5 * first, 0.0) if c > 0] + [0.0]
+    levels = tuple(dict.fromkeys(round(c, 12) for c in ladder))
+    return RouteJob(start, goal, lo, hi, levels, tuple(free.inflated(c) for c in levels))
+
+
+# ---------------------------------------------------------------- nominal trajectory (OSQP)
+@dataclass(frozen=True, eq=False)
+class Nominal:
+    """A dynamically feasible nominal trajectory.
+
+    Attributes
+    ----------
+    centers : ndarray, shape (L+1, n)
+        ``xhat_0 .. xhat_L``: forward simulation of ``inputs`` from ``xhat_0``
+        (``xhat_L`` equals the goal to the QP's tolerance).
+    inputs : ndarray, shape (L, m)
+        ``uhat_0 .. uhat_{L-1}`` in ``speed_fraction * U``.
+    reference : ndarray, shape (L+1, n)
+        The time-parametrised route the QP tracked.
+    """
+
+    centers: FloatArray
+    inputs: FloatArray
+    reference: FloatArray
+
+    @property
+    def L(self) -> int:
+        return int(self.inputs.shape[0])
+
+
+def route_length(route: FloatArray) -> float:
+    """Euclidean length of a polyline, shape (r, n)."""
+    return float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
+
+
+def reference_points(route: FloatArray, L: int) -> FloatArray:
+    """``L + 1`` points along ``route`` with a cycloidal speed profile (at rest at both ends).
+
+    Arc length ``s(tau) = S (tau - sin(2 pi tau) / (2 pi))`` with ``tau = k / L``;
+    the peak speed is ``2 S / L`` per step.
+    """
+    seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    S = cum[-1]
+    tau = np.arange(L + 1) / L
+    s = S * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
+    if S <= 0:
+        return np.repeat(route[:1], L + 1, axis=0)
+    return np.column_stack([np.interp(s, cum, route[:, i]) for i in range(route.shape[1])])
+
+
+def steps_for(route: FloatArray, model: LTIModel, U: Polytope, speed_fraction: float, slowdown: float = 1.0) -> int:
+    """Horizon ``L`` for a route: peak speed a fraction of the per-step displacement ``B U`` allows.
+
+    The per-step reach of the input is taken as the mean of the support of
+    ``B U`` along the 2n axis directions; the peak nominal speed is
+    ``speed_fraction / 2`` of it (the other half is left to drift ``A x``),
+    divided by ``slowdown``.
+    """
+    n = model.n
+    dirs = np.vstack([np.eye(n), -np.eye(n)])
+    reach = float(np.mean(U.support(dirs @ model.B)))
+    v_peak = max(0.5 * speed_fraction * reach / slowdown, 1e-9)
+    return max(int(math.ceil(2.0 * route_length(route) / v_peak)), 2)
+
+
+def nominal_trajectory(
+    model: LTIModel,
+    U: Polytope,
+    free: FreeSpace,
+    route: FloatArray,
+    start: FloatArray,
+    goal: FloatArray,
+    L: int,
+    speed_fraction: float,
+    corridor: float = 0.5,
+) -> Nominal | None:
+    r"""Feasible nominal trajectory along ``route`` by one QP on OSQP, or ``None`` if infeasible.
+
+    .. math::
+
+        \min_{x, u}\ \sum_{k=0}^{L} \|x_k - r_k\|^2 + \rho \sum_{k} \|u_{k+1} - u_k\|^2
+        + \rho_0 \sum_k \|u_k\|^2
+
+        \text{s.t. } x_0 = \text{start},\ x_L = \text{goal},\ x_{k+1} = A x_k + B u_k,\
+        H_U u_k \le f\, b_U,\ H_z (x_k - r_k) \le \theta\, \bar\varepsilon(r_k)\ (0 < k < L)
+
+    with ``r_k`` the route's reference points, ``f = speed_fraction`` and
+    ``theta = corridor``: every ``x_k`` stays within a fraction of its reference
+    point's clearance, so ``x_k`` is in ``X_ij`` with clearance at least
+    ``(1 - theta) eps_bar(r_k)``.
+    """
+    import osqp
+
+    A, B = model.A, model.B
+    n, m = model.n, model.m
+    ref = reference_points(route, L)
+    ref[0], ref[-1] = start, goal
+    Hz = gauge_matrix(free.Z)
+    clear = np.maximum(free.clearance(ref), 0.0)
+
+    nx, nu = (L + 1) * n, L * m
+    N = nx + nu
+    # Cost 1/2 z' P z + q' z.
+    rho, rho0 = 1e-2, 1e-4
+    D = sparse.diags([np.ones((L - 1) * m), -np.ones((L - 1) * m)], [m, 0], shape=((L - 1) * m, nu)) if L > 1 else \
+        sparse.csr_matrix((0, nu))
+    Pu = 2 * (rho * (D.T @ D) + rho0 * sparse.eye(nu))
+    P = sparse.block_diag([2 * sparse.eye(nx), Pu], format="csc")
+    q = np.concatenate([-2 * ref.reshape(-1), np.zeros(nu)])
+    # Dynamics: x_{k+1} - A x_k - B u_k = 0.
+    Sx = sparse.kron(sparse.eye(L, L + 1, k=1), sparse.eye(n)) - sparse.kron(sparse.eye(L, L + 1), sparse.csr_matrix(A))
+    Su = -sparse.kron(sparse.eye(L), sparse.csr_matrix(B))
+    A_dyn = sparse.hstack([Sx, Su])
+    # Endpoints.
+    E0 = sparse.hstack([sparse.eye(n, nx), sparse.csr_matrix((n, nu))])
+    EL = sparse.hstack([sparse.eye(n, nx, k=L * n), sparse.csr_matrix((n, nu))])
+    # Inputs in f U.
+    A_u = sparse.hstack([sparse.csr_matrix((L * U.H.shape[0], nx)), sparse.kron(sparse.eye(L), sparse.csr_matrix(U.H))])
+    u_hi = np.tile(speed_fraction * U.b, L)
+    # Corridor around interior reference points.
+    inner = np.arange(1, L)
+    sel = sparse.csr_matrix((np.ones(inner.size), (np.arange(inner.size), inner)), shape=(inner.size, L + 1))
+    A_c = sparse.hstack([sparse.kron(sel, sparse.csr_matrix(Hz)), sparse.csr_matrix((inner.size * Hz.shape[0], nu))])
+    c_hi = (ref[inner] @ Hz.T + corridor * clear[inner, None]).reshape(-1)
+
+    Acon = sparse.vstack([A_dyn, E0, EL, A_u, A_c], format="csc")
+    lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
+    hi = np.concatenate([np.zeros(L * n), start, goal, u_hi, c_hi])
+    solver = osqp.OSQP()
+    solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=40000, polish=True,
+                 scaling=10)
+    res = solver.solve()
+    if res.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
+        return None
+    z = np.asarray(res.x, dtype=float)
+    if not np.all(np.isfinite(z)):
+        return None
+    u = z[nx:].reshape(L, m)
+    # Clip to f U (OSQP meets constraints to its tolerance) by scaling each input back into the set.
+    scale = np.max(u @ U.H.T / (speed_fraction * U.b)[None, :], axis=1)
+    u = u / np.maximum(scale, 1.0)[:, None]
+    x = np.empty((L + 1, n))
+    x[0] = start
+    for k in range(L):  # the recursion is inherently sequential
+        x[k + 1] = A @ x[k] + B @ u[k]
+    return Nominal(centers=x, inputs=u, reference=ref)

@@ -1,0 +1,281 @@
+r"""Tube generation (paper Section IV-B-2): Problem 1 on HiGHS, (D.1), (D.2), Remark 2's cover.
+
+With ``Z = {z : Hz z <= 1}`` (vertices ``z_1..z_p``) the tube around the nominal
+state ``xhat_l`` is ``X_l = {x : Hz (x - xhat_l) <= eps_l}`` (eq. xsets) with
+vertices ``x_{l,s} = xhat_l + eps_l z_s``. Problem 1 is the LP
+
+.. math::
+
+    \max\ \varepsilon_0 \quad\text{s.t.}\quad
+    0 \le \varepsilon_\ell \le \bar\varepsilon_\ell,\quad
+    H_j (\hat x_L + \varepsilon_L z_s) \le b_j,\quad
+    H_U u_{\ell,s} \le b_U,
+
+    H_z\big(A(\hat x_\ell + \varepsilon_\ell z_s) + B u_{\ell,s} - \hat x_{\ell+1}\big)
+    \le \varepsilon_{\ell+1} - h_W(H_z) - d_{\ell+1}
+
+for all ``l < L`` and ``s``, with margins ``d = 0``: ``(L+1) + L p m`` variables,
+assembled in one sparse matrix by Kronecker products (no loop per vertex or step)
+and solved by HiGHS (``scipy.optimize.linprog(method="highs")``).
+
+Its objective alone is a trap for communication (IMPLEMENTATION-NOTES section
+3): a simplex vertex shrinks the tubes to about ``W`` right after the start. The
+**second stage** keeps every constraint and the (D.1) test, holds ``eps_0`` at
+what (D.1) needs, frees the margins ``d_{l+1} >= 0`` and maximises
+``tube_weight * sum_{l>=1} eps_l + margin_weight * sum_l d_l``: large tubes, and
+vertex inputs that land deep inside the next tube. It also caps the tube sizes
+so that (D.2) keeps holding (see :func:`d2_caps`). Any solution of the second
+stage is a solution of Problem 1's constraints, so Theorem 1 applies unchanged.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import sparse
+from scipy.optimize import linprog
+
+from ..geometry import Polytope, distance_to_blocking
+
+FloatArray = NDArray[np.float64]
+
+#: Tolerance on (D.1) and (D.2), in Z-gauge units.
+TUBE_TOL = 1e-7
+#: How far the second stage's (D.2) caps keep tubes from touching a region.
+D2_GAP = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class TubeProblem:
+    """Data of Problem 1 for one nominal trajectory.
+
+    Attributes
+    ----------
+    A, B : ndarray, shapes (n, n), (n, m)
+    Hz : ndarray, shape (q, n)
+        ``Z = {z : Hz z <= 1}``.
+    Zv : ndarray, shape (p, n)
+        Vertices of ``Z`` (the tube vertex order).
+    hW : ndarray, shape (q,)
+        ``h_W(Hz_k)``, support of ``W`` along each row of ``Hz``.
+    U : Polytope
+        Input set of the vertex inputs.
+    target : Polytope
+        ``R_j``.
+    centers : ndarray, shape (L+1, n)
+    eps_bar : ndarray, shape (L+1,)
+    """
+
+    A: FloatArray
+    B: FloatArray
+    Hz: FloatArray
+    Zv: FloatArray
+    hW: FloatArray
+    U: Polytope
+    target: Polytope
+    centers: FloatArray
+    eps_bar: FloatArray
+
+    @property
+    def L(self) -> int:
+        return int(self.centers.shape[0] - 1)
+
+
+@dataclass(frozen=True, eq=False)
+class TubeSolution:
+    """A solution of Problem 1 (first or second stage).
+
+    Attributes
+    ----------
+    status : str
+        ``"optimal"``, ``"infeasible"`` or the solver's message.
+    eps : ndarray, shape (L+1,)
+    vertex_inputs : ndarray, shape (L, p, m)
+    margins : ndarray, shape (L,)
+        ``d_1 .. d_L`` (zeros in the first stage).
+    """
+
+    status: str
+    eps: FloatArray
+    vertex_inputs: FloatArray
+    margins: FloatArray
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "optimal"
+
+
+class _Assembled:
+    """The constraint matrix of Problem 1 (with margin columns), shared by both stages."""
+
+    def __init__(self, tp: TubeProblem) -> None:
+        L, (p, n), q, m = tp.L, tp.Zv.shape, tp.Hz.shape[0], tp.B.shape[1]
+        self.L, self.p, self.m = L, p, m
+        self.n_eps, self.n_u = L + 1, L * p * m
+        G = (tp.Zv @ tp.A.T) @ tp.Hz.T  # G[s, k] = Hz_k . A z_s, coefficient of eps_l
+        HB = tp.Hz @ tp.B  # (q, m), coefficient of u_{l,s}
+        pq = p * q
+        # Rows ordered (l, s, k). Columns: eps_0..eps_L | u_{0,0}..u_{L-1,p-1} | d_1..d_L.
+        dyn = sparse.hstack([
+            sparse.kron(sparse.eye(L, L + 1), G.reshape(pq, 1))
+            - sparse.kron(sparse.eye(L, L + 1, k=1), np.ones((pq, 1))),
+            sparse.kron(sparse.eye(L * p), HB),
+            sparse.kron(sparse.eye(L), np.ones((pq, 1))),
+        ])
+        drift = tp.centers[:-1] @ tp.A.T - tp.centers[1:]  # A xhat_l - xhat_{l+1}
+        dyn_rhs = (-tp.hW[None, None, :] - (drift @ tp.Hz.T)[:, None, :]).repeat(p, axis=1).reshape(-1)
+        # Terminal (eq. terminal_constraints): eps_L max_s H_j z_s <= b_j - H_j xhat_L.
+        Hj, bj = tp.target.H, tp.target.b
+        term_coef = (Hj @ tp.Zv.T).max(axis=1)
+        kt = Hj.shape[0]
+        term = sparse.hstack([
+            sparse.csr_matrix((term_coef, (np.arange(kt), np.full(kt, L))), shape=(kt, L + 1)),
+            sparse.csr_matrix((kt, self.n_u + L)),
+        ])
+        term_rhs = bj - Hj @ tp.centers[-1]
+        # Inputs (eq. constraint_u).
+        ku = tp.U.H.shape[0]
+        inp = sparse.hstack([
+            sparse.csr_matrix((L * p * ku, L + 1)),
+            sparse.kron(sparse.eye(L * p), tp.U.H),
+            sparse.csr_matrix((L * p * ku, L)),
+        ])
+        inp_rhs = np.tile(tp.U.b, L * p)
+        self.A_ub = sparse.vstack([dyn, term, inp], format="csr")
+        self.b_ub = np.concatenate([dyn_rhs, term_rhs, inp_rhs])
+        self.n_var = self.n_eps + self.n_u + L
+
+    def solve(self, c: FloatArray, eps_lo: FloatArray, eps_hi: FloatArray, free_margins: bool) -> TubeSolution:
+        L = self.L
+        lo = np.concatenate([eps_lo, np.full(self.n_u, -np.inf), np.zeros(L)])
+        hi = np.concatenate([eps_hi, np.full(self.n_u, np.inf), np.full(L, np.inf if free_margins else 0.0)])
+        if np.any(hi < lo):
+            return _infeasible(L, self.p, self.m)
+        res = linprog(c, A_ub=self.A_ub, b_ub=self.b_ub, bounds=np.column_stack([lo, hi]), method="highs")
+        if res.status != 0 or res.x is None:
+            return _infeasible(L, self.p, self.m, "infeasible" if res.status == 2 else str(res.message))
+        x = res.x
+        eps = np.clip(x[: self.n_eps], eps_lo, eps_hi)
+        u = x[self.n_eps: self.n_eps + self.n_u].reshape(L, self.p, self.m)
+        d = np.maximum(x[self.n_eps + self.n_u:], 0.0)
+        return TubeSolution("optimal", eps, u, d)
+
+
+def _infeasible(L: int, p: int, m: int, status: str = "infeasible") -> TubeSolution:
+    return TubeSolution(status, np.zeros(L + 1), np.zeros((L, p, m)), np.zeros(L))
+
+
+def solve_problem1(tp: TubeProblem, eps0_min: float = 0.0) -> tuple[TubeSolution, "_Assembled"]:
+    """First stage: Problem 1 as written (maximise ``eps_0``), optionally with ``eps_0 >= eps0_min``.
+
+    Returns the solution and the assembled LP, which :func:`solve_second_stage` reuses.
+    """
+    asm = _Assembled(tp)
+    hi = np.asarray(tp.eps_bar, dtype=float).copy()
+    if np.any(hi < 0):
+        return _infeasible(tp.L, asm.p, asm.m), asm
+    lo = np.zeros(tp.L + 1)
+    lo[0] = min(eps0_min, hi[0])
+    c = np.zeros(asm.n_var)
+    c[0] = -1.0
+    return asm.solve(c, lo, hi, free_margins=False), asm
+
+
+def solve_second_stage(
+    tp: TubeProblem, asm: "_Assembled", eps0: float, caps: FloatArray, tube_weight: float, margin_weight: float
+) -> TubeSolution:
+    """Second stage (module docstring): ``eps_0 = eps0``, tube sizes below ``caps``, maximise tubes and margins."""
+    L = tp.L
+    hi = np.minimum(np.asarray(tp.eps_bar, dtype=float), caps)
+    lo = np.zeros(L + 1)
+    lo[0] = hi[0] = eps0
+    c = np.zeros(asm.n_var)
+    c[1: L + 1] = -tube_weight
+    c[asm.n_eps + asm.n_u:] = -margin_weight
+    return asm.solve(c, lo, hi, free_margins=True)
+
+
+# ---------------------------------------------------------------- (D.1), (D.2)
+def eps0_needed(start: FloatArray, piece_vertices: FloatArray, Hz: FloatArray) -> float:
+    """Smallest ``eps_0`` with ``piece ⊆ start + eps_0 Z`` (D.1 for that piece): largest gauge of its vertices."""
+    return float(np.max((piece_vertices - start[None, :]) @ Hz.T))
+
+
+def tubes_meet(centers: FloatArray, eps: FloatArray, Z: Polytope, P: Polytope) -> tuple[FloatArray, FloatArray]:
+    """Gauge distances ``dist_l`` from each centre to ``P`` and whether tube ``l`` meets ``P`` (closed sets)."""
+    dist = distance_to_blocking(centers, Z, P)
+    return dist, eps >= dist - TUBE_TOL
+
+
+def check_d2(centers: FloatArray, eps: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) -> bool:
+    """(D.2): once a tube ``X_l'`` (``1 <= l' <= L-1``) meets ``R_j``, no ``X_l`` with ``l' <= l <= L-1`` meets ``R_i``."""
+    L = centers.shape[0] - 1
+    if L < 2:
+        return True
+    inner = slice(1, L)
+    _, meet_j = tubes_meet(centers[inner], eps[inner], Z, Rj)
+    if not np.any(meet_j):
+        return True
+    first = int(np.argmax(meet_j))
+    di = distance_to_blocking(centers[inner][first:], Z, Ri)
+    return bool(np.all(eps[inner][first:] < di - TUBE_TOL))
+
+
+def d2_caps(centers: FloatArray, eps: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) -> FloatArray:
+    """Upper bounds on ``eps`` that keep (D.2) for any tube sizes below them.
+
+    With ``l'`` the first inner step at which the given tubes ``eps`` meet ``R_j``
+    (``L`` if none), cap the inner tubes before ``l'`` just short of ``R_j`` and
+    the inner tubes from ``l'`` on just short of ``R_i``; a cap never goes below
+    the given ``eps`` where that already keeps clear, so a solution that satisfied
+    (D.2) stays feasible (a negative cap makes the second stage infeasible).
+    """
+    L = centers.shape[0] - 1
+    caps = np.full(L + 1, np.inf)
+    if L < 2:
+        return caps
+    idx = np.arange(1, L)
+    dj = distance_to_blocking(centers[idx], Z, Rj)
+    di = distance_to_blocking(centers[idx], Z, Ri)
+    meet = eps[idx] >= dj - TUBE_TOL
+    first = int(np.argmax(meet)) if np.any(meet) else idx.size
+    before, after = idx[:first], idx[first:]
+    caps[before] = np.maximum(eps[before], dj[:first] - D2_GAP)
+    clear_i = eps[after] < di[first:] - TUBE_TOL
+    caps[after] = np.where(clear_i, np.maximum(eps[after], di[first:] - D2_GAP), di[first:] - D2_GAP)
+    return caps
+
+
+# ---------------------------------------------------------------- Remark 2: cover of R_i
+@dataclass(frozen=True, eq=False)
+class CoverPiece:
+    """One piece ``R_i ∩ cell`` of a grid partition of ``R_i`` and its start sample (Chebyshev centre)."""
+
+    start: FloatArray
+    vertices: FloatArray
+
+
+def cover_pieces(R: Polytope, k: int) -> list[CoverPiece]:
+    """Split ``R`` by a ``k^n`` grid over its bounding box; each non-degenerate piece gets its Chebyshev centre.
+
+    The pieces are convex and their union is ``R``, so initial tubes that each
+    contain their piece together cover ``R`` (Remark 2), and each containment is
+    an exact vertex test.
+    """
+    V = R.vertices
+    lo, hi = V.min(axis=0), V.max(axis=0)
+    n = lo.size
+    edges = [np.linspace(lo[i], hi[i], k + 1) for i in range(n)]
+    pieces: list[CoverPiece] = []
+    for idx in np.ndindex(*([k] * n)):
+        clo = np.array([edges[i][idx[i]] for i in range(n)])
+        chi = np.array([edges[i][idx[i] + 1] for i in range(n)])
+        cell = Polytope.from_box(clo, chi)
+        piece = R.intersection(cell)
+        centre, radius = piece.chebyshev
+        if radius <= 1e-9 * max(1.0, float(np.max(hi - lo))):
+            continue
+        pieces.append(CoverPiece(centre, piece.vertices))
+    return pieces
