@@ -100,6 +100,7 @@ def test_paper_plans_have_the_expected_shape(example):
     p3 = plan(example, PHI3)
     assert p3.prefix == ("R2", "R3") and p3.cycle == ("R4",) and p3.is_stay
     assert p3.pairs == (("R2", "R3"), ("R3", "R4"), ("R4", "R4"))
+    assert p3.pairs[p3.cycle_start] == ("R4", "R4") and p2.pairs[p2.cycle_start] == ("R2", "R3")
     assert [p3.regions_at(i) for i in range(6)] == ["R2", "R3", "R4", "R4", "R4", "R4"]
     assert [p2.regions_at(i) for i in range(5)] == ["R2", "R3", "R2", "R3", "R2"]
     assert p1.automaton_states == 1 and p1.acceptance_sets == 4
