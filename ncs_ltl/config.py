@@ -60,9 +60,10 @@ class AbstractionSettings:
         per route). Routes are bounded by iterations, not by time, so that the
         same seed gives the same routes; this value never changes a route.
     planner_iterations : int
-        Iteration budget per route attempt: RRT* runs exactly this many (its
-        path is known only when it returns); RRT and RRTConnect stop at their
-        first exact solution and give up after 20 times this many.
+        Iteration budget per route attempt: RRT* runs rounds of this many
+        iterations until a round ends with a solution (its path is known only
+        when a round returns); RRT and RRTConnect stop at their first exact
+        solution. All give up after 20 times this many.
     speed_fraction : float
         Fraction of the input bound the nominal trajectory may use (the rest
         is left to the tube's vertex inputs to reject disturbances); it also

@@ -35,9 +35,11 @@ from ..config import Region, Scenario
 from ..geometry import gauge_matrix
 from .invariance import self_loops
 from .system import Abstraction, Transition, TubeSample
-from .trajectory import FreeSpace, Nominal, Route, nominal_trajectory, plan_routes, route_jobs_for, steps_for
+from .trajectory import (
+    ClearanceGrid, FreeSpace, Nominal, Route, nominal_trajectory, plan_routes, route_job, steps_for,
+)
 from .tubes import (
-    TUBE_TOL, TubeProblem, check_d2, cover_pieces, d2_caps, eps0_needed, solve_problem1, solve_second_stage,
+    TubeProblem, check_d2, cover_pieces, d2_caps, eps0_needed, solve_problem1, solve_second_stage,
 )
 
 #: ``progress(done, total, label)`` is called after each unit of work.
@@ -99,7 +101,10 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> A
     centres = [r.polytope.chebyshev[0] for r in regions]
     spaces = {(i, j): free_space(scenario, i, j) for (i, j) in pairs}
     t_jobs = time.perf_counter()
-    jobs = [route_jobs_for(spaces[(i, j)], centres[i], centres[j]) for (i, j) in pairs]
+    grid = ClearanceGrid(scenario.Z, scenario.outer, [o.polytope for o in scenario.obstacles],
+                         [r.polytope for r in regions])
+    jobs = [route_job(spaces[(i, j)], centres[i], centres[j], grid.bottleneck((i, j), centres[i], centres[j]),
+                      grid.cell_gauge) for (i, j) in pairs]
     routes = plan_routes(jobs, scenario.abstraction)
     route_overhead = (time.perf_counter() - t_jobs - sum(r.time_s for r in routes)) / max(len(pairs), 1)
     tick("routes")
@@ -183,8 +188,8 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
               "samples": 1}
     if not sol.ok:
         return _Attempt(None, "LP infeasible", {**checks, "D1": False, "D2": False})
-    if sol.eps[0] >= need - TUBE_TOL:
-        sample, d2 = _finish(scenario, Ri, Rj, tp, asm, sol, nom, route, min(need, float(sol.eps[0])))
+    if sol.eps[0] >= need:
+        sample, d2 = _finish(scenario, Ri, Rj, tp, asm, sol, nom, route, _hold(need, sol.eps[0]))
         checks.update(D1=True, D2=d2, cover="single tube")
         if not d2:
             return _Attempt(None, "D.2 fails", checks)
@@ -209,10 +214,10 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
             tp_m = problem(nom_m)
             need_m = eps0_needed(pc.start, pc.vertices, Hz)
             sol_m, asm_m = solve_problem1(tp_m)
-            if not sol_m.ok or sol_m.eps[0] < need_m - TUBE_TOL:
+            if not sol_m.ok or sol_m.eps[0] < need_m:
                 ok = False
                 break
-            sample, d2 = _finish(scenario, Ri, Rj, tp_m, asm_m, sol_m, nom_m, r, min(need_m, float(sol_m.eps[0])))
+            sample, d2 = _finish(scenario, Ri, Rj, tp_m, asm_m, sol_m, nom_m, r, _hold(need_m, sol_m.eps[0]))
             if not d2:
                 ok, reason = False, "D.2 fails"
                 break
@@ -224,6 +229,11 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
                 "cover": f"{k}^{n} grid pieces of {Ri.name}"})
         k += 1
     return _Attempt(None, reason, cover_checks)
+
+
+def _hold(need: float, eps0_max: float) -> float:
+    """``eps_0`` of the second stage: what (D.1) needs, with a hair of slack when the first stage allows it."""
+    return float(min(need + 1e-7, eps0_max))
 
 
 def _finish(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, asm, sol, nom: Nominal,

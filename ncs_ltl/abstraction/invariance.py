@@ -27,6 +27,7 @@ from scipy.optimize import linprog
 from ..config import Scenario
 from ..geometry import Polytope
 from .system import SelfLoop
+from .tubes import LP_MARGIN
 
 #: A landing depth above ``-INVARIANCE_TOL`` counts as inside ``R_i - W``.
 INVARIANCE_TOL = 1e-9
@@ -47,7 +48,8 @@ def self_loop(scenario: Scenario, name: str, R: Polytope) -> SelfLoop:
         [sparse.csr_matrix(scenario.U.H), sparse.csr_matrix((ku, 1))],
     ])
     A_ub = sparse.block_diag([block] * q, format="csr")
-    b_ub = np.concatenate([np.concatenate([bi - Hi @ (A @ v), scenario.U.b]) for v in V])
+    # Tightened by LP_MARGIN: HiGHS meets constraints to 1e-7, the saved inputs must meet them exactly.
+    b_ub = np.concatenate([np.concatenate([bi - Hi @ (A @ v), scenario.U.b]) for v in V]) - LP_MARGIN
     c = np.tile(np.r_[np.zeros(m), -1.0], q)
     res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * ((m + 1) * q), method="highs")
     if res.status != 0 or res.x is None:

@@ -16,8 +16,9 @@ Determinism. OMPL's random seed can be set only once per process and a
 time-bounded planner is not reproducible. All routes of one build are therefore
 planned in a forked child process (``multiprocessing`` context ``"fork"``) that
 imports OMPL, sets the seed first, uses planners with an iteration budget (RRT*
-runs ``planner_iterations`` iterations; RRT and RRTConnect stop at their first
-exact solution, or give up after 20 times that), checks motions exactly (a
+runs rounds of ``planner_iterations`` iterations until it has a solution; RRT
+and RRTConnect stop at their first exact solution; all give up after 20 times
+``planner_iterations``), checks motions exactly (a
 segment-versus-polytope test instead of sampling), simplifies each path with
 ``PathSimplifier.simplifyMax``, sends the waypoints back and leaves through
 ``os._exit`` (what ``multiprocessing`` does after a forked target returns). The
@@ -100,44 +101,68 @@ class FreeSpace:
         return H, b, np.asarray(starts, dtype=np.int64), self.outer.H.copy(), bo
 
 
-def bottleneck_clearance(free: FreeSpace, start: FloatArray, goal: FloatArray, max_cells: int = 40000) -> float:
-    """Largest ``c`` for which ``start`` and ``goal`` are joined on a grid by points of clearance ``>= c``.
+class ClearanceGrid:
+    """Clearances of the workspace on a grid, computed once per build and shared by all pairs.
 
-    A coarse estimate (face-connected grid over the outer polytope's bounding
-    box, bisection on ``c`` with :func:`scipy.ndimage.label`) that picks the
-    clearance level at which OMPL then plans. Returns 0 when the two are not
-    joined on the grid at any positive clearance.
+    A face-connected grid over the outer polytope's bounding box (about
+    ``max_cells`` points) holds the Z-gauge clearance from the outer boundary
+    and the obstacles, and separately from each region of interest, so that the
+    clearance in any ``X_ij`` is one ``minimum`` away.
     """
-    V = free.outer.vertices
-    lo, hi = V.min(axis=0), V.max(axis=0)
-    n = lo.size
-    per_axis = int(np.clip(round(max_cells ** (1.0 / n)), 8, 200))
-    axes = [np.linspace(lo[i], hi[i], per_axis) for i in range(n)]
-    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n)
-    clear = free.clearance(grid).reshape((per_axis,) * n)
-    step = (hi - lo) / (per_axis - 1)
-    idx_s = tuple(np.clip(np.rint((start - lo) / step).astype(int), 0, per_axis - 1))
-    idx_g = tuple(np.clip(np.rint((goal - lo) / step).astype(int), 0, per_axis - 1))
-    top = float(min(clear[idx_s], clear[idx_g]))
-    if top <= 0:
-        return 0.0
 
-    def joined(c: float) -> bool:
-        labels, _ = ndimage.label(clear >= c)
-        return bool(labels[idx_s] != 0 and labels[idx_s] == labels[idx_g])
+    def __init__(self, Z: Polytope, outer: Polytope, obstacles: Sequence[Polytope], regions: Sequence[Polytope],
+                 max_cells: int = 20000) -> None:
+        V = outer.vertices
+        self.lo, self.hi = V.min(axis=0), V.max(axis=0)
+        n = self.lo.size
+        self.per_axis = int(np.clip(round(max_cells ** (1.0 / n)), 8, 200))
+        axes = [np.linspace(self.lo[i], self.hi[i], self.per_axis) for i in range(n)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n)
+        shape = (self.per_axis,) * n
+        base = inner_distance(grid, Z, outer)
+        for P in obstacles:
+            base = np.minimum(base, distance_to_blocking(grid, Z, P))
+        self.base = base.reshape(shape)
+        self.regions = [distance_to_blocking(grid, Z, P).reshape(shape) for P in regions]
+        self.step = (self.hi - self.lo) / (self.per_axis - 1)
+        # One grid cell in Z-gauge units: the grid's estimate may be off by about this much.
+        self.cell_gauge = float(np.max(np.abs(gauge_matrix(Z)) @ self.step))
 
-    if joined(top):
-        return top
-    low, high = 0.0, top
-    if not joined(1e-9):
-        return 0.0
-    for _ in range(14):
-        mid = 0.5 * (low + high)
-        if joined(mid):
-            low = mid
-        else:
-            high = mid
-    return low
+    def _index(self, x: FloatArray) -> tuple[int, ...]:
+        return tuple(np.clip(np.rint((x - self.lo) / self.step).astype(int), 0, self.per_axis - 1))
+
+    def bottleneck(self, keep: Sequence[int], start: FloatArray, goal: FloatArray) -> float:
+        """Largest ``c`` for which ``start`` and ``goal`` are joined on the grid by points of clearance ``>= c``.
+
+        ``keep`` are the indices of the regions that do not block (``i`` and
+        ``j``). Bisection on ``c`` with :func:`scipy.ndimage.label`; 0 when the
+        two are not joined at any positive clearance.
+        """
+        clear = self.base
+        for k, R in enumerate(self.regions):
+            if k not in keep:
+                clear = np.minimum(clear, R)
+        i_s, i_g = self._index(start), self._index(goal)
+        top = float(min(clear[i_s], clear[i_g]))
+        if top <= 0:
+            return 0.0
+
+        def joined(c: float) -> bool:
+            labels, _ = ndimage.label(clear >= c)
+            return bool(labels[i_s] != 0 and labels[i_s] == labels[i_g])
+
+        if joined(top):
+            return top
+        if not joined(1e-9):
+            return 0.0
+        low, high = 0.0, top
+        for _ in range(12):
+            mid = 0.5 * (low + high)
+            if joined(mid):
+                low = mid
+            else:
+                high = mid
+        return low
 
 
 # ---------------------------------------------------------------- routes (OMPL, in a child process)
@@ -304,14 +329,18 @@ def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: 
         planner.setup()
         count = [0]
         anytime = settings.planner == "rrtstar"
+        limit = [settings.planner_iterations if anytime else budget]
 
-        def stop(count=count, pdef=pdef) -> bool:
-            # RRT* reports its path only when solve() returns, so it runs its whole budget;
-            # RRT and RRTConnect stop at their first exact solution.
+        def stop(count=count, pdef=pdef, limit=limit) -> bool:
             count[0] += 1
-            return count[0] > budget or (not anytime and pdef.hasExactSolution())
+            return count[0] > limit[0] or (not anytime and pdef.hasExactSolution())
 
         planner.solve(ob.PlannerTerminationCondition(stop))
+        # RRT* reports its path only when solve() returns: run it in rounds of
+        # planner_iterations (each round continues the same tree) until it has one.
+        while anytime and not pdef.hasExactSolution() and limit[0] < budget:
+            limit[0] += settings.planner_iterations
+            planner.solve(ob.PlannerTerminationCondition(stop))
         total_iterations += count[0]
         if not pdef.hasExactSolution():
             continue
@@ -323,19 +352,16 @@ def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: 
     return None, 0.0, int(total_iterations)
 
 
-def route_jobs_for(free: FreeSpace, start: FloatArray, goal: FloatArray) -> RouteJob:
-    """The route query from ``start`` to ``goal`` in ``free``, with its ladder of clearance levels."""
+def route_job(free: FreeSpace, start: FloatArray, goal: FloatArray, bottleneck: float, cell_gauge: float) -> RouteJob:
+    """The route query from ``start`` to ``goal`` in ``free``, with its ladder of clearance levels.
+
+    The first level is 80 % of the grid's bottleneck clearance less one grid
+    cell; then half of it; then no clearance at all.
+    """
     V = free.outer.vertices
     lo, hi = V.min(axis=0), V.max(axis=0)
-    c_star = bottleneck_clearance(free, start, goal)
-    Hz = gauge_matrix(free.Z)
-    # Grid spacing in Z-gauge units: the grid estimate may be off by about one cell.
-    n = start.size
-    per_axis = int(np.clip(round(40000 ** (1.0 / n)), 8, 200))
-    cell = (hi - lo) / (per_axis - 1)
-    slack = float(np.max(np.abs(Hz) @ cell))
-    first = max(0.9 * (c_star - slack), 0.0)
-    ladder = [c for c in (first, 0.5 * first, 0.0) if c > 0] + [0.0]
+    first = max(0.8 * (bottleneck - cell_gauge), 0.0)
+    ladder = [c for c in (first, 0.5 * first) if c > 0] + [0.0]
     levels = tuple(dict.fromkeys(round(c, 12) for c in ladder))
     return RouteJob(start, goal, lo, hi, levels, tuple(free.inflated(c) for c in levels))
 
@@ -370,19 +396,28 @@ def route_length(route: FloatArray) -> float:
     return float(np.linalg.norm(np.diff(route, axis=0), axis=1).sum())
 
 
-def reference_points(route: FloatArray, L: int) -> FloatArray:
-    """``L + 1`` points along ``route`` with a cycloidal speed profile (at rest at both ends).
+#: Fraction of the horizon spent accelerating (and again decelerating) in the reference.
+RAMP_FRACTION = 0.2
 
-    Arc length ``s(tau) = S (tau - sin(2 pi tau) / (2 pi))`` with ``tau = k / L``;
-    the peak speed is ``2 S / L`` per step.
+
+def reference_points(route: FloatArray, L: int) -> FloatArray:
+    """``L + 1`` points along ``route`` with a trapezoidal speed profile, at rest at both ends.
+
+    The speed ramps up linearly over the first ``RAMP_FRACTION`` of the steps,
+    cruises, and ramps down over the last ``RAMP_FRACTION``; the peak speed is
+    ``S / ((1 - RAMP_FRACTION) L)`` per step for a route of length ``S``.
     """
     seg = np.linalg.norm(np.diff(route, axis=0), axis=1)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
     S = cum[-1]
-    tau = np.arange(L + 1) / L
-    s = S * (tau - np.sin(2 * np.pi * tau) / (2 * np.pi))
     if S <= 0:
         return np.repeat(route[:1], L + 1, axis=0)
+    r = RAMP_FRACTION
+    tau = np.arange(L + 1) / L
+    # Normalised arc length of the trapezoid: quadratic, linear, quadratic; s(0) = 0, s(1) = 1.
+    s = np.where(tau < r, tau ** 2 / (2 * r),
+                 np.where(tau <= 1 - r, tau - r / 2, 1 - r - (1 - tau) ** 2 / (2 * r)))
+    s = S * s / (1 - r)
     return np.column_stack([np.interp(s, cum, route[:, i]) for i in range(route.shape[1])])
 
 
@@ -391,14 +426,14 @@ def steps_for(route: FloatArray, model: LTIModel, U: Polytope, speed_fraction: f
 
     The per-step reach of the input is taken as the mean of the support of
     ``B U`` along the 2n axis directions; the peak nominal speed is
-    ``speed_fraction / 2`` of it (the other half is left to drift ``A x``),
+    ``speed_fraction / 2`` of it (the other half is left to the drift ``A x``),
     divided by ``slowdown``.
     """
     n = model.n
     dirs = np.vstack([np.eye(n), -np.eye(n)])
     reach = float(np.mean(U.support(dirs @ model.B)))
     v_peak = max(0.5 * speed_fraction * reach / slowdown, 1e-9)
-    return max(int(math.ceil(2.0 * route_length(route) / v_peak)), 2)
+    return max(int(math.ceil(route_length(route) / ((1 - RAMP_FRACTION) * v_peak))), 2)
 
 
 def nominal_trajectory(

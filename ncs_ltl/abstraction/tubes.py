@@ -45,6 +45,9 @@ FloatArray = NDArray[np.float64]
 TUBE_TOL = 1e-7
 #: How far the second stage's (D.2) caps keep tubes from touching a region.
 D2_GAP = 1e-6
+#: Every inequality of the LP is tightened by this much, so that a solution that HiGHS
+#: meets only to its feasibility tolerance (1e-7) still meets the untightened one exactly.
+LP_MARGIN = 1e-6
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,7 +147,7 @@ class _Assembled:
         ])
         inp_rhs = np.tile(tp.U.b, L * p)
         self.A_ub = sparse.vstack([dyn, term, inp], format="csr")
-        self.b_ub = np.concatenate([dyn_rhs, term_rhs, inp_rhs])
+        self.b_ub = np.concatenate([dyn_rhs, term_rhs, inp_rhs]) - LP_MARGIN
         self.n_var = self.n_eps + self.n_u + L
 
     def solve(self, c: FloatArray, eps_lo: FloatArray, eps_hi: FloatArray, free_margins: bool) -> TubeSolution:

@@ -1,0 +1,434 @@
+"""Independent re-check of a saved abstraction, from the file alone, with plain numpy.
+
+This module imports only the standard library and numpy: not the builder, not
+``geometry``, not scipy. Everything it needs is recomputed from the scenario
+mapping stored in the file (sets from their ``box`` / ``linf`` / ``H, b`` /
+``vertices`` specification, the discrete model from the continuous one by its own
+matrix exponential, vertices and facets by brute-force enumeration), and then
+every claim of the file is checked:
+
+- ``digest``: the stored scenario hashes to the stored digest;
+- ``model``: the stored ``A``, ``B`` are the (zero-order-hold) model of the scenario;
+- ``structure``: states, labels and the initial state match the scenario, every
+  ordered pair and every region has its entry, the stored ``Z_vertices`` are the
+  vertices of ``Z``, and all samples of a transition share its ``L``;
+- for each existing transition ``i -> j`` and each of its samples:
+  ``inputs_in_U`` (every vertex input), ``vertex_map`` (every tube vertex
+  ``x_{l,s} = c_l + eps_l z_s`` maps with its input into the next tube shrunk by
+  ``W``: ``Hz (A x_{l,s} + B u_{l,s} - c_{l+1}) <= eps_{l+1} - h_W(Hz)``),
+  ``inside_outer`` (every tube vertex), ``clear`` (every tube is separated from
+  every obstacle and every other region), ``terminal`` (the last tube's vertices
+  lie in ``R_j``), ``D1`` and ``D2``;
+- for each self-loop: ``vertex_inputs_in_U`` and ``invariance``
+  (``A v + B u_v in R_i - W`` for every vertex ``v`` of ``R_i``).
+
+How the set tests are decided: containment of a polytope in a convex set is a
+vertex test (exact). Disjointness of a tube and a polytope is shown by a
+separating axis among the facet normals of both and, in three dimensions, the
+cross products of their edges; this is exact for n <= 3 and, for larger n, sound
+but possibly incomplete (a failure may then be a false alarm, never a false
+pass). For (D.2) "meets R_j" is "not shown separated" (so the test can only be
+stricter) and "misses R_i" needs a strict separation. (D.1) is exact for one
+sample (the vertices of ``R_i`` in ``X_0``); for a cover of several samples it is
+sampled: every vertex of ``R_i`` and every point of a regular grid in ``R_i``
+(``COVER_GRID`` points per axis) must lie in some initial tube.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Absolute tolerance of every inequality (the builder tightens its LPs by 1e-6).
+TOL = 1e-9
+#: Grid points per axis for the sampled (D.1) test of a multi-sample cover.
+COVER_GRID = 41
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    """One named check: whether it passed, and what was checked or what failed."""
+
+    name: str
+    ok: bool
+    detail: str
+
+
+@dataclass(frozen=True)
+class CertificateReport:
+    """The outcome of :func:`certify`: every check, and ``ok`` when all passed."""
+
+    path: str
+    checks: tuple[CheckResult, ...]
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    @property
+    def failures(self) -> tuple[CheckResult, ...]:
+        return tuple(c for c in self.checks if not c.ok)
+
+    def format(self) -> str:
+        """A human-readable table, one line per check, and the verdict."""
+        width = max((len(c.name) for c in self.checks), default=4)
+        lines = [f"{'PASS' if c.ok else 'FAIL'}  {c.name.ljust(width)}  {c.detail}" for c in self.checks]
+        n_bad = len(self.failures)
+        lines.append(f"certificate {'OK' if self.ok else 'FAILED'}: {len(self.checks) - n_bad} of "
+                     f"{len(self.checks)} checks passed ({self.path})")
+        return "\n".join(lines)
+
+
+class _Bad(Exception):
+    """A malformed file: reported as one failed check."""
+
+
+# ---------------------------------------------------------------- polytopes, numpy only
+@dataclass(frozen=True, eq=False)
+class _Poly:
+    H: np.ndarray  # (k, n), unit rows
+    b: np.ndarray  # (k,)
+    V: np.ndarray  # (q, n)
+
+    def support(self, D: np.ndarray) -> np.ndarray:
+        return (np.atleast_2d(D) @ self.V.T).max(axis=1)
+
+
+def _unique(rows: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    keep: list[np.ndarray] = []
+    for r in rows:
+        if not any(np.max(np.abs(r - k)) < tol for k in keep):
+            keep.append(r)
+    return np.array(keep)
+
+
+def _vertices_from_h(H: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Vertices by enumerating every n-subset of facets (brute force; the polytopes here are small)."""
+    k, n = H.shape
+    pts = []
+    for idx in itertools.combinations(range(k), n):
+        M = H[list(idx)]
+        if abs(np.linalg.det(M)) < 1e-12:
+            continue
+        v = np.linalg.solve(M, b[list(idx)])
+        if np.all(H @ v <= b + 1e-9):
+            pts.append(v)
+    if not pts:
+        raise _Bad("a polytope of the scenario has no vertex")
+    return _unique(np.array(pts))
+
+
+def _facets_from_v(V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Facets of the convex hull of V by enumerating hyperplanes through n points (brute force)."""
+    q, n = V.shape
+    rows = []
+    centre = V.mean(axis=0)
+    for idx in itertools.combinations(range(q), n):
+        P = V[list(idx)]
+        D = P[1:] - P[0]
+        _, sv, Vt = np.linalg.svd(D.reshape(n - 1, n), full_matrices=True)
+        if n > 1 and sv.size == n - 1 and sv[-1] < 1e-12:
+            continue
+        normal = Vt[-1]
+        off = normal @ P[0]
+        if normal @ centre > off:
+            normal, off = -normal, -off
+        if np.all(V @ normal <= off + 1e-9):
+            rows.append(np.r_[normal, off])
+    if not rows:
+        raise _Bad("vertex list spans no polytope")
+    R = _unique(np.array(rows))
+    return R[:, :-1], R[:, -1]
+
+
+def _poly(spec: Any, n: int) -> _Poly:
+    if not isinstance(spec, dict):
+        raise _Bad("a set of the scenario is not a mapping")
+    spec = {k: v for k, v in spec.items() if k != "proposition"}
+    eye = np.eye(n)
+    if "box" in spec:
+        iv = np.asarray(spec["box"], dtype=float).reshape(n, 2)
+        lo, hi = iv[:, 0], iv[:, 1]
+    elif "linf" in spec:
+        r = float(spec["linf"])
+        lo, hi = -r * np.ones(n), r * np.ones(n)
+    else:
+        lo = hi = None
+    if lo is not None:
+        H = np.vstack([eye, -eye])
+        b = np.concatenate([hi, -lo])
+        corners = np.array(list(itertools.product(*[(0.0, 1.0)] * n)))
+        return _Poly(H, b, lo + corners * (hi - lo))
+    if "H" in spec:
+        H = np.asarray(spec["H"], dtype=float).reshape(-1, n)
+        b = np.asarray(spec["b"], dtype=float).reshape(-1)
+        norms = np.linalg.norm(H, axis=1)
+        H, b = H / norms[:, None], b / norms
+        return _Poly(H, b, _vertices_from_h(H, b))
+    if "vertices" in spec:
+        pts = np.asarray(spec["vertices"], dtype=float).reshape(-1, n)
+        H, b = _facets_from_v(pts)
+        return _Poly(H, b, _vertices_from_h(H, b))
+    raise _Bad("a set of the scenario has none of box, linf, H/b, vertices")
+
+
+def _edges(P: _Poly) -> np.ndarray:
+    """Unit edge directions of a polytope: vertex pairs sharing n-1 independent active facets."""
+    n = P.V.shape[1]
+    active = np.abs(P.V @ P.H.T - P.b[None, :]) < 1e-8
+    dirs = []
+    for a, c in itertools.combinations(range(P.V.shape[0]), 2):
+        common = active[a] & active[c]
+        if common.sum() >= n - 1 and np.linalg.matrix_rank(P.H[common]) == n - 1:
+            d = P.V[c] - P.V[a]
+            dirs.append(d / np.linalg.norm(d))
+    return np.array(dirs).reshape(-1, n)
+
+
+def _axes(Ztube: _Poly, P: _Poly) -> np.ndarray:
+    """Candidate separating directions between a tube (shape Z) and P, both signs, unit length."""
+    D = [Ztube.H, P.H]
+    n = P.V.shape[1]
+    if n == 3:
+        E1, E2 = _edges(Ztube), _edges(P)
+        if E1.size and E2.size:
+            C = np.cross(E1[:, None, :], E2[None, :, :]).reshape(-1, 3)
+            norms = np.linalg.norm(C, axis=1)
+            C = C[norms > 1e-9] / norms[norms > 1e-9, None]
+            D.append(C)
+    D = np.vstack(D)
+    return np.vstack([D, -D])
+
+
+def _separation(centers: np.ndarray, eps: np.ndarray, Z: _Poly, P: _Poly, axes: np.ndarray) -> np.ndarray:
+    """Largest gap ``min_{y in P} d.y - max_{x in tube} d.x`` over the axes, per tube (> 0: strictly apart)."""
+    tube_max = centers @ axes.T + eps[:, None] * Z.support(axes)[None, :]
+    p_min = -P.support(-axes)
+    return (p_min[None, :] - tube_max).max(axis=1)
+
+
+# ---------------------------------------------------------------- the model, numpy only
+def _expm(M: np.ndarray) -> np.ndarray:
+    """Matrix exponential by scaling and squaring of a Taylor series (numpy only, for the small ``Ac h``)."""
+    norm = np.linalg.norm(M, 1)
+    s = max(0, int(np.ceil(np.log2(norm / 0.5))) if norm > 0.5 else 0)
+    X = M / (2.0 ** s)
+    E = np.eye(M.shape[0])
+    term = np.eye(M.shape[0])
+    for k in range(1, 30):
+        term = term @ X / k
+        E = E + term
+    for _ in range(s):
+        E = E @ E
+    return E
+
+
+def _model(dyn: dict) -> tuple[np.ndarray, np.ndarray]:
+    if "continuous" in dyn:
+        Ac = np.asarray(dyn["continuous"]["A"], dtype=float)
+        Bc = np.asarray(dyn["continuous"]["B"], dtype=float)
+        n, m = Bc.shape
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = Ac, Bc
+        E = _expm(M * float(dyn["period"]))
+        return E[:n, :n], E[:n, n:]
+    return np.asarray(dyn["discrete"]["A"], dtype=float), np.asarray(dyn["discrete"]["B"], dtype=float)
+
+
+# ---------------------------------------------------------------- certify
+def certify(path: str | Path) -> CertificateReport:
+    """Re-verify the abstraction file at ``path`` (see the module docstring for what is checked)."""
+    p = Path(path)
+    checks: list[CheckResult] = []
+    try:
+        d = json.loads(p.read_text())
+        _certify_dict(d, checks)
+    except FileNotFoundError:
+        checks.append(CheckResult("file", False, f"{p}: no such file"))
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        checks.append(CheckResult("file", False, f"{p}: not JSON"))
+    except (_Bad, KeyError, TypeError, ValueError, IndexError, np.linalg.LinAlgError) as exc:
+        checks.append(CheckResult("file", False, f"malformed abstraction file ({type(exc).__name__}: {exc})"))
+    return CertificateReport(str(p), tuple(checks))
+
+
+def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
+    def add(name: str, ok: bool, detail: str) -> None:
+        checks.append(CheckResult(name, bool(ok), detail))
+
+    raw = d["scenario"]
+    digest = hashlib.sha256(json.dumps(raw, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+    add("digest", digest == d["scenario_digest"], "stored scenario hashes to the stored digest"
+        if digest == d["scenario_digest"] else f"scenario hashes to {digest[:12]}, file says {d['scenario_digest'][:12]}")
+
+    A, B = _model(raw["dynamics"])
+    A_f, B_f = np.asarray(d["model"]["A"], dtype=float), np.asarray(d["model"]["B"], dtype=float)
+    same = A.shape == A_f.shape and B.shape == B_f.shape and np.allclose(A, A_f, rtol=1e-9, atol=1e-12) \
+        and np.allclose(B, B_f, rtol=1e-9, atol=1e-12)
+    add("model", same, "stored A, B equal the scenario's discretised model" if same
+        else "stored A, B differ from the scenario's model")
+    n, m = B.shape
+
+    U = _poly(raw["sets"]["U"], m)
+    W = _poly(raw["sets"]["W"], n)
+    Z = _poly(raw["sets"]["Z"], n)
+    Hz = Z.H / Z.b[:, None]
+    hW = W.support(Hz)
+    outer = _poly(raw["workspace"]["outer"], n)
+    obstacles = {str(k): _poly(v, n) for k, v in (raw["workspace"].get("obstacles") or {}).items()}
+    regions = {str(k): _poly(v, n) for k, v in raw["regions"].items()}
+    names = list(regions)
+    props = {str(k): (v.get("proposition") or f"p{i}") for i, (k, v) in enumerate(raw["regions"].items(), start=1)}
+
+    # --- structure
+    problems = []
+    if list(d["states"]) != names:
+        problems.append("states differ from the scenario's regions")
+    if dict(d["labels"]) != props:
+        problems.append("labels differ from the scenario's propositions")
+    x0 = np.asarray(raw["x0"], dtype=float)
+    inits = [k for k, R in regions.items() if np.all(R.H @ x0 <= R.b + TOL)]
+    if d["init"] not in inits:
+        problems.append(f"init {d['init']!r} does not contain x0")
+    Zv = np.asarray(d["Z_vertices"], dtype=float).reshape(-1, n)
+    if Zv.shape[0] != Z.V.shape[0] or not all(np.min(np.abs(Z.V - v).max(axis=1)) < 1e-9 for v in Zv):
+        problems.append("Z_vertices are not the vertices of Z")
+    trans = {(t["source"], t["target"]): t for t in d["transitions"]}
+    wanted = {(a, b) for a in names for b in names if a != b}
+    if set(trans) != wanted or len(d["transitions"]) != len(wanted):
+        problems.append("transitions do not list every ordered pair of regions exactly once")
+    loops = {s["region"]: s for s in d["self_loops"]}
+    if set(loops) != set(names):
+        problems.append("self_loops do not list every region exactly once")
+    add("structure", not problems, "; ".join(problems) or
+        f"{len(names)} states, {len(wanted)} pairs, {len(names)} self-loops, |Z vertices| = {Zv.shape[0]}")
+
+    # Separating axes per blocking polytope are computed once.
+    axes = {("O", k): _axes(Z, P) for k, P in obstacles.items()}
+    axes.update({("R", k): _axes(Z, P) for k, P in regions.items()})
+
+    # --- transitions
+    for (src, dst), t in sorted(trans.items(), key=lambda kv: (names.index(kv[0][0]), names.index(kv[0][1]))):
+        label = f"{src}->{dst}"
+        if not t["exists"]:
+            add(f"{label}", bool(t.get("reason")), f"missing transition, reason: {t.get('reason')!r}")
+            continue
+        _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add)
+
+    # --- self-loops
+    for name in names:
+        s = loops.get(name)
+        if s is None:
+            continue
+        label = f"{name}->{name}"
+        if not s["exists"]:
+            add(label, bool(s.get("reason")), f"no self-loop, reason: {s.get('reason')!r}")
+            continue
+        R = regions[name]
+        V = np.asarray(s["vertices"], dtype=float).reshape(-1, n)
+        Uv = np.asarray(s["vertex_inputs"], dtype=float).reshape(-1, m)
+        same = V.shape[0] == R.V.shape[0] and all(np.min(np.abs(V - v).max(axis=1)) < 1e-9 for v in R.V)
+        in_u = Uv.shape[0] == V.shape[0] and bool(np.all(Uv @ U.H.T <= U.b + TOL))
+        add(f"{label} vertex_inputs_in_U", same and in_u,
+            f"{V.shape[0]} vertices of {name}, inputs in U" if same and in_u
+            else ("stored vertices are not the vertices of the region" if not same else "a vertex input is outside U"))
+        if same and Uv.shape[0] == V.shape[0]:
+            nxt = V @ A.T + Uv @ B.T
+            slack = (R.b - W.support(R.H))[None, :] - nxt @ R.H.T
+            worst = float(slack.min())
+            add(f"{label} invariance", worst >= -TOL,
+                f"A v + B u_v in {name} - W for every vertex (worst slack {worst:.3g})")
+
+
+def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add) -> None:
+    n, m = B.shape
+    samples = t["samples"]
+    L = int(t["L"])
+    if not samples:
+        add(f"{label} samples", False, "an existing transition has no tube sample")
+        return
+    Ri, Rj = regions[src], regions[dst]
+    others = [k for k in regions if k not in (src, dst)]
+    init_tubes = []
+    for k, s in enumerate(samples):
+        tag = f"{label}[{k}]" if len(samples) > 1 else label
+        c = np.asarray(s["centers"], dtype=float)
+        eps = np.asarray(s["eps"], dtype=float)
+        u = np.asarray(s["vertex_inputs"], dtype=float)
+        p = Zv.shape[0]
+        if c.shape != (L + 1, n) or eps.shape != (L + 1,) or u.shape != (L, p, m):
+            add(f"{tag} shapes", False, f"centers {c.shape}, eps {eps.shape}, vertex_inputs {u.shape} do not fit L = {L}")
+            continue
+        finite = bool(np.all(np.isfinite(c)) and np.all(np.isfinite(eps)) and np.all(np.isfinite(u)))
+        add(f"{tag} numbers", finite and bool(np.all(eps >= 0)),
+            f"L = {L}, all numbers finite, eps >= 0" if finite and np.all(eps >= 0) else "NaN/inf or negative eps")
+        if not finite:
+            continue
+        init_tubes.append((c[0], eps[0]))
+        # Inputs in U (eq. constraint_u).
+        worst_u = float((U.b[None, :] - u.reshape(-1, m) @ U.H.T).min())
+        add(f"{tag} inputs_in_U", worst_u >= -TOL, f"{L * p} vertex inputs in U (worst slack {worst_u:.3g})")
+        # Tube vertices x_{l,s} = c_l + eps_l z_s, shape (L+1, p, n).
+        X = c[:, None, :] + eps[:, None, None] * Zv[None, :, :]
+        # Vertex map (eq. constraint): Hz (A x + B u - c_{l+1}) <= eps_{l+1} - h_W(Hz).
+        Y = X[:-1] @ A.T + u @ B.T - c[1:, None, :]
+        slack = (eps[1:, None, None] - hW[None, None, :]) - Y @ Hz.T
+        worst = float(slack.min())
+        add(f"{tag} vertex_map", worst >= -TOL,
+            f"every vertex maps into the next tube shrunk by W (worst slack {worst:.3g})")
+        # Inside the outer polytope.
+        worst_o = float((outer.b[None, None, :] - X @ outer.H.T).min())
+        add(f"{tag} inside_outer", worst_o >= -TOL, f"every tube vertex in the outer set (worst slack {worst_o:.3g})")
+        # Clear of obstacles and other regions (eps_bar constraint).
+        bad = []
+        for kind, key in [("O", o) for o in obstacles] + [("R", r) for r in others]:
+            P = obstacles[key] if kind == "O" else regions[key]
+            gap = _separation(c, eps, Z, P, axes[(kind, key)])
+            if np.any(gap < -TOL):
+                bad.append(f"tube {int(np.argmin(gap))} meets {key}")
+        add(f"{tag} clear", not bad, "; ".join(bad) or
+            f"all {L + 1} tubes clear of {len(obstacles)} obstacles and {len(others)} other regions")
+        # Terminal tube inside R_j.
+        worst_t = float((Rj.b[None, :] - X[-1] @ Rj.H.T).min())
+        add(f"{tag} terminal", worst_t >= -TOL, f"last tube inside {dst} (worst slack {worst_t:.3g})")
+        # (D.2).
+        if L >= 2:
+            gap_j = _separation(c[1:L], eps[1:L], Z, Rj, axes[("R", dst)])
+            meets = gap_j <= TOL  # not shown strictly apart: counted as meeting R_j
+            if np.any(meets):
+                first = int(np.argmax(meets))
+                gap_i = _separation(c[1:L][first:], eps[1:L][first:], Z, Ri, axes[("R", src)])
+                ok2 = bool(np.all(gap_i > TOL))
+                detail = (f"tubes from step {first + 1} (first to meet {dst}) to {L - 1} miss {src}" if ok2 else
+                          f"tube {first + 1 + int(np.argmin(gap_i))} meets {src} after tube {first + 1} met {dst}")
+            else:
+                ok2, detail = True, f"no inner tube meets {dst}"
+        else:
+            ok2, detail = True, "L < 2: no inner tube"
+        add(f"{tag} D2", ok2, detail)
+
+    # (D.1).
+    if not init_tubes:
+        return
+    if len(samples) == 1:
+        c0, e0 = init_tubes[0]
+        worst = float((e0 - (Ri.V - c0) @ Hz.T).min())
+        add(f"{label} D1", worst >= -TOL, f"{src} inside X_0: all {Ri.V.shape[0]} vertices (worst slack {worst:.3g})")
+        return
+    lo, hi = Ri.V.min(axis=0), Ri.V.max(axis=0)
+    axes_pts = [np.linspace(lo[i], hi[i], COVER_GRID) for i in range(n)]
+    G = np.stack(np.meshgrid(*axes_pts, indexing="ij"), axis=-1).reshape(-1, n)
+    G = G[np.all(G @ Ri.H.T <= Ri.b + TOL, axis=1)]
+    pts = np.vstack([Ri.V, G])
+    covered = np.zeros(pts.shape[0], dtype=bool)
+    for c0, e0 in init_tubes:
+        covered |= np.all((pts - c0) @ Hz.T <= e0 + TOL, axis=1)
+    add(f"{label} D1", bool(covered.all()),
+        f"cover of {src} by {len(init_tubes)} initial tubes, sampled: {Ri.V.shape[0]} vertices and "
+        f"{G.shape[0]} grid points, {int((~covered).sum())} uncovered")
