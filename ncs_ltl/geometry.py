@@ -109,7 +109,14 @@ class Polytope:
 
     @cached_property
     def chebyshev(self) -> tuple[FloatArray, float]:
-        """Chebyshev centre and radius (largest inscribed ball), by one LP."""
+        """Chebyshev centre and radius (largest inscribed ball), by one LP.
+
+        For a box it is the box's centre (the LP's centre is not unique when the
+        box is not a cube).
+        """
+        if self.box is not None:
+            lo, hi = self.box
+            return 0.5 * (lo + hi), float(0.5 * np.min(hi - lo))
         n = self.dim
         c = np.zeros(n + 1)
         c[-1] = -1.0
@@ -241,7 +248,7 @@ def tube_hrep(Hz: FloatArray, center: FloatArray, eps: float) -> tuple[FloatArra
     return Hz, eps + Hz @ center
 
 
-def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope) -> FloatArray:
+def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope, exact: bool = True) -> FloatArray:
     """Smallest ``eps >= 0`` for which ``x + eps Z`` meets ``P`` (its interior), per row of x.
 
     For an obstacle or a forbidden region ``P`` this is the largest ``eps`` for
@@ -255,15 +262,16 @@ def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope) -> FloatArray:
     ``max( max_i (H_i x - b_i) / h_Z(-H_i),  max_k (-Hz_k x - h_P(-Hz_k)) )``
 
     (a separating-axis test), evaluated for all points at once. Otherwise (n >= 3
-    and not both boxes) it is one LP for all points together,
-    ``min sum_r eps_r  s.t.  P.H y_r <= P.b,  Hz (y_r - x_r) <= eps_r``, which
-    separates into one small problem per point.
+    and not both boxes) that formula is only a lower bound (returned as is when
+    ``exact`` is false, e.g. for coarse grids), and the exact value is one LP for
+    all points together, ``min sum_r eps_r  s.t.  P.H y_r <= P.b,
+    Hz (y_r - x_r) <= eps_r``, which separates into one small problem per point.
     """
     X = np.atleast_2d(np.asarray(x, dtype=float))
     Hz = gauge_matrix(Z)
     if X.shape[0] == 0:
         return np.zeros(0)
-    if X.shape[1] <= 2 or (Z.box is not None and P.box is not None):
+    if not exact or X.shape[1] <= 2 or (Z.box is not None and P.box is not None):
         return _separating_axis_distance(X, Z, Hz, P)
     return _distance_lp(X, Hz, P)
 
@@ -285,7 +293,7 @@ def _distance_lp(X: FloatArray, Hz: FloatArray, P: Polytope) -> FloatArray:
     # Per point r the variables are (y_r, eps_r); the blocks do not interact.
     block = sparse.bmat([[sparse.csr_matrix(P.H), None],
                          [sparse.csr_matrix(Hz), sparse.csr_matrix(-np.ones((kz, 1)))]], format="csr")
-    A = sparse.block_diag([block] * N, format="csr")
+    A = sparse.kron(sparse.eye(N), block, format="csr")
     b = np.hstack([np.broadcast_to(P.b, (N, kp)), X @ Hz.T]).reshape(-1)
     c = np.tile(np.r_[np.zeros(n), 1.0], N)
     lb = np.tile(np.r_[np.full(n, -np.inf), 0.0], N)

@@ -8,8 +8,9 @@ For every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Section IV-B):
    one forked child process, see there);
 2. a dynamically feasible nominal trajectory along it (OSQP);
 3. ``eps_bar_l`` at every nominal state, Problem 1 (HiGHS), (D.1); when one
-   tube cannot contain ``R_i``, Remark 2's cover: ``R_i`` is split into ``k^n``
-   grid pieces, one start sample per piece, all with the same ``L``;
+   tube cannot contain ``R_i``, Remark 2's cover: ``R_i`` is split into grid
+   pieces (at most ``max_cover_samples``), one start sample per piece, all with
+   the same ``L``;
 4. the communication-aware second stage and (D.2)
    (:mod:`~ncs_ltl.abstraction.tubes`).
 
@@ -39,7 +40,7 @@ from .trajectory import (
     ClearanceGrid, FreeSpace, Nominal, Route, nominal_trajectory, plan_routes, route_job, steps_for,
 )
 from .tubes import (
-    TubeProblem, check_d2, cover_pieces, d2_caps, eps0_needed, solve_problem1, solve_second_stage,
+    TubeProblem, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, solve_problem1, solve_second_stage,
 )
 
 #: ``progress(done, total, label)`` is called after each unit of work.
@@ -195,12 +196,10 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
             return _Attempt(None, "D.2 fails", checks)
         return _Attempt((sample,), None, checks)
 
-    # --- Remark 2: k^n pieces of R_i, one start sample each, all with the same L.
-    n = scenario.n
+    # --- Remark 2: grid pieces of R_i, one start sample each, all with the same L.
     reason, cover_checks = "D.1 fails", {**checks, "D1": False, "D2": False}
-    k = 2
-    while k ** n <= s.max_cover_samples:
-        pieces = cover_pieces(Ri.polytope, k)
+    for shape in cover_grids(Ri.polytope, scenario.Z, s.max_cover_samples):
+        pieces = cover_pieces(Ri.polytope, shape)
         sample_routes = [np.vstack([pc.start, route]) for pc in pieces]  # piece centre -> R_i centre -> route
         L = max(steps_for(r, scenario.model, scenario.U, s.speed_fraction, slowdown) for r in sample_routes)
         samples: list[TubeSample] = []
@@ -226,8 +225,7 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
         if ok:
             return _Attempt(tuple(samples), None, {
                 **checks, "eps0": min(eps0s), "samples": len(samples), "D1": True, "D2": True,
-                "cover": f"{k}^{n} grid pieces of {Ri.name}"})
-        k += 1
+                "cover": f"{'x'.join(map(str, shape))} grid pieces of {Ri.name}"})
     return _Attempt(None, reason, cover_checks)
 
 

@@ -47,7 +47,7 @@ def self_loop(scenario: Scenario, name: str, R: Polytope) -> SelfLoop:
         [sparse.csr_matrix(Hi @ B), sparse.csr_matrix(np.ones((ki, 1)))],
         [sparse.csr_matrix(scenario.U.H), sparse.csr_matrix((ku, 1))],
     ])
-    A_ub = sparse.block_diag([block] * q, format="csr")
+    A_ub = sparse.kron(sparse.eye(q), block, format="csr")
     # Tightened by LP_MARGIN: HiGHS meets constraints to 1e-7, the saved inputs must meet them exactly.
     b_ub = np.concatenate([np.concatenate([bi - Hi @ (A @ v), scenario.U.b]) for v in V]) - LP_MARGIN
     c = np.tile(np.r_[np.zeros(m), -1.0], q)

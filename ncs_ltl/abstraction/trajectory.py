@@ -119,11 +119,12 @@ class ClearanceGrid:
         axes = [np.linspace(self.lo[i], self.hi[i], self.per_axis) for i in range(n)]
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, n)
         shape = (self.per_axis,) * n
+        # A lower bound of the clearance is enough for choosing a clearance level.
         base = inner_distance(grid, Z, outer)
         for P in obstacles:
-            base = np.minimum(base, distance_to_blocking(grid, Z, P))
+            base = np.minimum(base, distance_to_blocking(grid, Z, P, exact=False))
         self.base = base.reshape(shape)
-        self.regions = [distance_to_blocking(grid, Z, P).reshape(shape) for P in regions]
+        self.regions = [distance_to_blocking(grid, Z, P, exact=False).reshape(shape) for P in regions]
         self.step = (self.hi - self.lo) / (self.per_axis - 1)
         # One grid cell in Z-gauge units: the grid's estimate may be off by about this much.
         self.cell_gauge = float(np.max(np.abs(gauge_matrix(Z)) @ self.step))
@@ -500,9 +501,9 @@ def nominal_trajectory(
     lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
     hi = np.concatenate([np.zeros(L * n), start, goal, u_hi, c_hi])
     solver = osqp.OSQP()
-    solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=40000, polish=True,
+    solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=40000, polishing=True,
                  scaling=10)
-    res = solver.solve()
+    res = solver.solve(raise_error=False)
     if res.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
         return None
     z = np.asarray(res.x, dtype=float)

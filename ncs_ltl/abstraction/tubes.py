@@ -260,8 +260,28 @@ class CoverPiece:
     vertices: FloatArray
 
 
-def cover_pieces(R: Polytope, k: int) -> list[CoverPiece]:
-    """Split ``R`` by a ``k^n`` grid over its bounding box; each non-degenerate piece gets its Chebyshev centre.
+def cover_grids(R: Polytope, Z: Polytope, max_samples: int) -> list[tuple[int, ...]]:
+    """Grid shapes ``(k_1, .., k_n)`` for Remark 2's cover, fewest pieces first, at most ``max_samples`` pieces.
+
+    Axis ``i`` is cut in proportion to the extent of ``R`` along it measured in
+    widths of ``Z``, so that the pieces are about the shape of ``Z`` (a long thin
+    region is cut only across its length).
+    """
+    V = R.vertices
+    n = V.shape[1]
+    eye = np.eye(n)
+    width = (V.max(axis=0) - V.min(axis=0)) / (Z.support(eye) + Z.support(-eye))
+    width = width / width.max()
+    shapes: set[tuple[int, ...]] = set()
+    for res in np.linspace(1.0, float(max_samples), 64 * max_samples):
+        k = tuple(int(v) for v in np.maximum(1, np.ceil(res * width - 1e-9)))
+        if 2 <= int(np.prod(k)) <= max_samples:
+            shapes.add(k)
+    return sorted(shapes, key=lambda k: (int(np.prod(k)), k))
+
+
+def cover_pieces(R: Polytope, shape: tuple[int, ...]) -> list[CoverPiece]:
+    """Split ``R`` by a grid of ``shape`` cells over its bounding box; each non-degenerate piece gets its Chebyshev centre.
 
     The pieces are convex and their union is ``R``, so initial tubes that each
     contain their piece together cover ``R`` (Remark 2), and each containment is
@@ -270,13 +290,12 @@ def cover_pieces(R: Polytope, k: int) -> list[CoverPiece]:
     V = R.vertices
     lo, hi = V.min(axis=0), V.max(axis=0)
     n = lo.size
-    edges = [np.linspace(lo[i], hi[i], k + 1) for i in range(n)]
+    edges = [np.linspace(lo[i], hi[i], shape[i] + 1) for i in range(n)]
     pieces: list[CoverPiece] = []
-    for idx in np.ndindex(*([k] * n)):
+    for idx in np.ndindex(*shape):
         clo = np.array([edges[i][idx[i]] for i in range(n)])
         chi = np.array([edges[i][idx[i] + 1] for i in range(n)])
-        cell = Polytope.from_box(clo, chi)
-        piece = R.intersection(cell)
+        piece = R.intersection(Polytope.from_box(clo, chi))
         centre, radius = piece.chebyshev
         if radius <= 1e-9 * max(1.0, float(np.max(hi - lo))):
             continue
