@@ -11,7 +11,8 @@ Every message carries the time step ``k`` it belongs to and a sequence number:
 
 Topics (all RELIABLE, KEEP_LAST with the depth given; the state, packet and
 ground-truth topics are VOLATILE, ``/ncs/run_info`` is TRANSIENT_LOCAL so that a
-late subscriber still gets each node's last announcements):
+late subscriber still gets each node's last announcements; the recorder
+subscribes with depth :data:`RECORDER_DEPTH` to absorb bursts):
 
 ==================  ==================================  =====  ==========  ======================================================
 topic               type                                depth  publisher   field meanings
@@ -85,14 +86,19 @@ TOPICS: dict[str, TopicSpec] = {
 }
 
 
-def qos_profile(topic: str) -> Any:
-    """The :class:`rclpy.qos.QoSProfile` of a topic of :data:`TOPICS`."""
+#: History depth of the recorder's subscriptions: a reader's depth does not affect matching, and a deep
+#: one absorbs bursts that arrive faster than the recorder's Python callbacks take them.
+RECORDER_DEPTH = 10000
+
+
+def qos_profile(topic: str, depth: int | None = None) -> Any:
+    """The :class:`rclpy.qos.QoSProfile` of a topic of :data:`TOPICS` (``depth`` overrides the history depth)."""
     # Imported here: this module is also used by the bag reader, where ROS may be absent.
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     spec = TOPICS[topic]
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
+        history=HistoryPolicy.KEEP_LAST, depth=depth or spec.depth, reliability=ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local else DurabilityPolicy.VOLATILE,
     )
 

@@ -205,6 +205,7 @@ class PlantNode(Node):
         self._t_created = time.monotonic()
         self._sent_at = 0.0
         self._t_start = 0.0
+        self.round_trips: list[float] = []  # seconds from a state's publication to its packet's acceptance
         self._match_timer = self.create_timer(0.02, self._check_matched)
         self._timeout_timer = None
         self._step_timer = None
@@ -222,24 +223,34 @@ class PlantNode(Node):
         elif node == "recorder" and event == "ready":
             self.recorder_ready = bool(values.get("matched", False))
 
-    def _matched(self) -> bool:
+    def _unmatched(self) -> list[str]:
+        """What the plant still waits for before k = 0 (empty when everything is matched)."""
         rec = 1 if self.params["wait_for_recorder"] else 0
         info = self.controller_info
-        return (
-            info is not None and int(info.get("packet_subscribers", 0)) >= 1 + rec
-            and self.packet_sub.get_publisher_count() >= 1
-            and self.state_pub.get_subscription_count() >= 1 + rec
-            and (not rec or (self.recorder_ready and self.gt_pub.get_subscription_count() >= 1))
-        )
+        missing = []
+        if info is None:
+            missing.append("the controller's announcement")
+        elif int(info.get("packet_subscribers", 0)) < 1 + rec:
+            missing.append(f"the controller to match {1 + rec} packet subscribers "
+                           f"(it has {info.get('packet_subscribers', 0)})")
+        if self.packet_sub.get_publisher_count() < 1:
+            missing.append("a packet publisher")
+        if self.state_pub.get_subscription_count() < 1 + rec:
+            missing.append(f"{1 + rec} state subscribers (has {self.state_pub.get_subscription_count()})")
+        if rec and not self.recorder_ready:
+            missing.append("the recorder's announcement")
+        if rec and self.gt_pub.get_subscription_count() < 1:
+            missing.append("a ground-truth subscriber")
+        return missing
 
     def _check_matched(self) -> None:
         if self.protocol is not None:
             return
-        if not self._matched():
+        missing = self._unmatched()
+        if missing:
             if time.monotonic() - self._t_created > self.params["match_timeout"]:
-                who = "controller" + (" and recorder" if self.params["wait_for_recorder"] else "")
-                raise NcsLtlError(f"no {who} matched within {self.params['match_timeout']:g} s "
-                                  "(are they running on the same ROS_DOMAIN_ID?)")
+                raise NcsLtlError(f"not matched within {self.params['match_timeout']:g} s, still waiting for "
+                                  f"{'; '.join(missing)} (is everything on the same ROS_DOMAIN_ID?)")
             return
         self._match_timer.cancel()
         self._start(self.controller_info or {})
@@ -310,6 +321,8 @@ class PlantNode(Node):
         if proto is None or self.done.done():
             return
         verdict = proto.on_packet(msg)
+        if not isinstance(verdict, M.Rejection):
+            self.round_trips.append(time.monotonic() - self._sent_at)
         if isinstance(verdict, M.Rejection):
             self.get_logger().warning(f"packet rejected at k = {proto.k}: {verdict}")
             if proto.wants_resend(verdict):
@@ -339,7 +352,11 @@ class PlantNode(Node):
         self.gt_pub.publish(proto.final_message())
         wall = time.monotonic() - self._t_start
         transmissions = len(set(proto.sent_steps))
-        counters = {**proto.counters, "transmissions": transmissions, "wall_time_s": wall}
+        rtt = np.array(self.round_trips) * 1e3
+        counters = {**proto.counters, "transmissions": transmissions, "wall_time_s": wall,
+                    "round_trip_ms": {"n": int(rtt.size), "median": float(np.median(rtt)) if rtt.size else None,
+                                      "p99": float(np.percentile(rtt, 99)) if rtt.size else None,
+                                      "max": float(rtt.max()) if rtt.size else None}}
         self.announcer.announce("done", {**self.describe(), "counters": counters}, k=proto.k)
         self.get_logger().info(f"run over at k = {proto.k}: {transmissions} transmissions "
                                f"({proto.counters['resends']} resends), {wall:.2f} s")

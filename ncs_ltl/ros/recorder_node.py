@@ -68,7 +68,8 @@ class RecorderNode(Node):
         for topic, spec in M.TOPICS.items():
             self.writer.add_topic(topic, spec.type_name, [M.qos_dict(topic)])
             self.subs[topic] = self.create_subscription(
-                M.message_class(spec.type_name), topic, self._make_callback(topic), M.qos_profile(topic), raw=True)
+                M.message_class(spec.type_name), topic, self._make_callback(topic),
+                M.qos_profile(topic, M.RECORDER_DEPTH), raw=True)
         self.announcer = Announcer(self, "recorder")
         self.attached: str | None = None
         if p["abstraction"]:

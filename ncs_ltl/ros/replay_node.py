@@ -51,12 +51,14 @@ def _type_class(type_name: str) -> type:
             raise NcsLtlError(f"bag topic type {type_name} is not installed") from None
 
 
-def _qos(topic: str, recorded: list) -> QoSProfile:
+def _qos(topic: str, recorded: list, count: int) -> QoSProfile:
+    """The topic's QoS, with a history deep enough for every message of the bag (a writer's depth
+    does not affect matching, and a fast replay must not overwrite messages not yet acknowledged)."""
     if topic in M.TOPICS:
-        return M.qos_profile(topic)
+        return M.qos_profile(topic, max(M.TOPICS[topic].depth, count))
     q = recorded[0] if recorded else {}
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=int(q.get("depth", 100) or 100),
+        history=HistoryPolicy.KEEP_LAST, depth=max(int(q.get("depth", 100) or 100), count),
         reliability=ReliabilityPolicy.BEST_EFFORT if q.get("reliability") == "best_effort"
         else ReliabilityPolicy.RELIABLE,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if q.get("durability") == "transient_local"
@@ -95,7 +97,8 @@ class ReplayNode(Node):
         self.messages = [m for m in self.bag.messages if not wanted or m.topic in wanted]
         if not self.messages:
             raise NodeParameterError(f"{bag_path}: nothing to replay (no messages)")
-        self.pubs = {t: self.create_publisher(_type_class(ty), t, _qos(t, self.bag.qos.get(t, [])))
+        self.pubs = {t: self.create_publisher(_type_class(ty), t,
+                                              _qos(t, self.bag.qos.get(t, []), self.bag.count(t)))
                      for t, ty in self.bag.topics.items() if not wanted or t in wanted}
         self.sent = {t: 0 for t in self.pubs}
         self._next = 0

@@ -1,0 +1,369 @@
+"""Launch-free integration: plant, controller and recorder as separate processes over DDS.
+
+Each test runs the nodes with ``sys.executable -m ncs_ltl.ros.<node>`` on its
+own ROS_DOMAIN_ID with localhost discovery, and kills whatever is still
+running at its end. What the processes did is checked against the offline
+simulator (same seed: the same transmissions, bit for bit the same states) and
+against the independent run check, from the bag alone.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from ncs_ltl import cli  # noqa: E402
+from ncs_ltl.planning import plan  # noqa: E402
+from ncs_ltl.ros import messages as M  # noqa: E402
+from ncs_ltl.ros.bag import load_run, read_bag  # noqa: E402
+from ncs_ltl.simulation import PAPER_FORMULAS, simulate, verify_run  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+P_NS = 50_000_000
+
+
+class Graph:
+    """Node processes on one ROS domain; :meth:`close` always leaves none running."""
+
+    def __init__(self, domain: int, logdir: Path):
+        self.env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+                    "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
+        self.domain = domain
+        self.logdir = logdir
+        self.procs: dict[str, subprocess.Popen] = {}
+
+    def start(self, name: str, module: str, *args: str, **params) -> subprocess.Popen:
+        cmd = [sys.executable, "-m", f"ncs_ltl.ros.{module}", *args, "--ros-args"]
+        for key, value in params.items():
+            value = str(value).lower() if isinstance(value, bool) else value
+            cmd += ["-p", f"{key}:={value}"]
+        log = open(self.logdir / f"{name}.log", "w")
+        self.procs[name] = subprocess.Popen(cmd, env=self.env, cwd=self.logdir, stdout=log, stderr=subprocess.STDOUT)
+        log.close()
+        return self.procs[name]
+
+    def log(self, name: str) -> str:
+        return (self.logdir / f"{name}.log").read_text()[-3000:]
+
+    def wait(self, name: str, timeout: float = 240.0) -> int:
+        try:
+            return self.procs[name].wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"{name} did not finish; its log:\n{self.log(name)}") from None
+
+    def expect_ok(self, *names: str) -> None:
+        for name in names:
+            rc = self.wait(name)
+            assert rc == 0, f"{name} exited with {rc}; its log:\n{self.log(name)}"
+
+    def close(self) -> None:
+        for p in self.procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGINT)
+        deadline = time.monotonic() + 10
+        for p in self.procs.values():
+            try:
+                p.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+@pytest.fixture()
+def graph(request, tmp_path, monkeypatch):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # the test process's own nodes, too
+    domains = {"test_networked_run_equals_offline_and_replays_the_same": 211,
+               "test_faults_are_rejected_counted_and_the_run_completes": 212,
+               "test_recorder_killed_mid_run_leaves_a_readable_bag": 213}
+    g = Graph(domains[request.node.name], tmp_path)
+    yield g
+    g.close()
+
+
+@pytest.fixture(scope="module")
+def phi1_plan(paper_abstraction):
+    return plan(paper_abstraction, PAPER_FORMULAS["phi1"])
+
+
+def test_networked_run_equals_offline_and_replays_the_same(graph, tmp_path, paper_scenario, paper_abstraction,
+                                                           paper_abstraction_path, phi1_plan):
+    steps, seed = 800, 0
+    bag = tmp_path / "run_bag"
+    graph.start("recorder", "recorder_node", bag=bag)
+    graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=steps, seed=seed,
+                disturbance="uniform", time_scale=0.0, packet_timeout=20.0)
+    graph.expect_ok("plant", "controller", "recorder")
+
+    sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
+    run = load_run(bag)
+    assert not run.bag.truncated
+    assert run.comm_steps.tolist() == sim.comm_steps.tolist()           # the same transmissions, exactly
+    X, U = run.trajectory()
+    np.testing.assert_array_equal(X, sim.states)
+    np.testing.assert_array_equal(U, sim.inputs)
+    done = run.info("plant", "done")["counters"]
+    assert done["states_sent"] == len(run.states) == sim.transmissions  # the bag holds every state sent
+    assert done["resends"] == 0 and sum(done["rejected"].values()) == 0
+    pk = run.packets_by_step()
+    assert [pk[k].l_star for k in sim.comm_steps] == sim.l_star.tolist()
+    assert run.info("controller", "done")["counters"]["packets_sent"] == len(run.packets)
+
+    check = verify_run(paper_scenario, paper_abstraction, phi1_plan, PAPER_FORMULAS["phi1"], X)
+    assert check.tube_exits == 0 and check.obstacle_hits == 0 and check.outer_exits == 0
+    assert check.trace_consistent and check.accepted is True
+    assert cli.main(["report", str(bag), "--no-figure"]) == 0
+
+    # Replay the bag and record it again: the same traffic.
+    bag2 = tmp_path / "replayed_bag"
+    graph.start("recorder2", "recorder_node", bag=bag2)
+    graph.start("replay", "replay_node", str(bag), "--rate", "2", wait_for_subscribers=1)
+    graph.expect_ok("replay", "recorder2")
+    again = load_run(bag2)
+    for topic in (M.TOPIC_STATE, M.TOPIC_PACKET, M.TOPIC_GROUND_TRUTH):
+        assert again.bag.count(topic) == run.bag.count(topic), topic
+    assert again.comm_steps.tolist() == run.comm_steps.tolist()
+    np.testing.assert_array_equal(again.trajectory()[0], X)
+    assert again.bag.attachments["abstraction.json"] == run.bag.attachments["abstraction.json"]
+
+
+class Injector:
+    """Publishes faulty copies of the real traffic from the test process (its own private Context)."""
+
+    STATE_FAULTS = ("malformed", "nonfinite", "stale", "duplicate", "future", "seq_back")
+    PACKET_FAULTS = ("malformed", "nonfinite", "outside_U", "stale", "duplicate", "future")
+
+    def __init__(self, domain: int, n_faults: int):
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("injector", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.n_faults = n_faults
+        self.injected = {"state": [], "packet": []}
+        self.truth: list = []
+        self._seen: set[tuple[str, int, int]] = set()  # real (topic, k, seq) already faked once
+        self.state_pub = self.node.create_publisher(M.message_class(M.TYPE_STATE), M.TOPIC_STATE,
+                                                    M.qos_profile(M.TOPIC_STATE))
+        self.packet_pub = self.node.create_publisher(M.message_class(M.TYPE_PACKET), M.TOPIC_PACKET,
+                                                     M.qos_profile(M.TOPIC_PACKET))
+        self.node.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_STATE, self.on_state,
+                                      M.qos_profile(M.TOPIC_STATE))
+        self.node.create_subscription(M.message_class(M.TYPE_PACKET), M.TOPIC_PACKET, self.on_packet,
+                                      M.qos_profile(M.TOPIC_PACKET))
+        self.node.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_GROUND_TRUTH,
+                                      lambda m: self.truth.append(M.state_from_msg(m, P_NS)),
+                                      M.qos_profile(M.TOPIC_GROUND_TRUTH))
+        # It stands in for the recorder: the plant then starts only once the injector hears every topic.
+        from ncs_ltl.ros.common import Announcer
+
+        self.announcer = Announcer(self.node, "recorder")
+        self._subs = [s for s in self.node.subscriptions if s.topic_name != M.TOPIC_RUN_INFO]
+        self._announced = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        while not self._stop.is_set():
+            if not self._announced and all(s.get_publisher_count() >= 2 for s in self._subs[:2]) \
+                    and self._subs[2].get_publisher_count() >= 1:
+                self.announcer.announce("ready", {"matched": True})  # (its own publishers count once)
+                self._announced = True
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def _first_time(self, kind: str, k: int, seq: int) -> bool:
+        """Real messages only, once each (the injector also hears its own faults, duplicates included)."""
+        if seq >= 9_000_000 or (kind, k, seq) in self._seen or len(self.injected[kind]) >= self.n_faults:
+            return False
+        self._seen.add((kind, k, seq))
+        return True
+
+    def _publish(self, pub, msg, kind: str, fault: str) -> None:
+        self.injected[kind].append(fault)
+        pub.publish(msg)
+
+    def on_state(self, msg) -> None:
+        try:
+            st = M.state_from_msg(msg, P_NS, 2)
+        except M.MessageError:
+            return
+        if not self._first_time("state", st.k, st.seq):
+            return
+        fault = self.STATE_FAULTS[len(self.injected["state"]) % len(self.STATE_FAULTS)]
+        x = st.x
+        if fault == "malformed":
+            bad = M.state_to_msg(st.k, 99_990_000 + st.seq, np.append(x, 1.0), P_NS)
+        elif fault == "nonfinite":
+            bad = M.state_to_msg(st.k, 99_990_000 + st.seq, np.array([np.nan, x[1]]), P_NS)
+        elif fault == "stale":
+            if st.k == 0:
+                return
+            bad = M.state_to_msg(st.k - 1, 99_990_000 + st.seq, x, P_NS)
+        elif fault == "duplicate":
+            bad = M.state_to_msg(st.k, st.seq, x, P_NS)
+        elif fault == "future":
+            bad = M.state_to_msg(st.k + 5000, 99_990_000 + st.seq, x, P_NS)
+        else:  # seq_back
+            if st.seq == 0:
+                return
+            bad = M.state_to_msg(st.k, 0, x, P_NS)
+        self._publish(self.state_pub, bad, "state", fault)
+
+    def on_packet(self, msg) -> None:
+        try:
+            pk = M.packet_from_msg(msg, P_NS, 2)
+        except M.MessageError:
+            return
+        if not self._first_time("packet", pk.k, pk.seq):
+            return
+        fault = self.PACKET_FAULTS[len(self.injected["packet"]) % len(self.PACKET_FAULTS)]
+        u = pk.inputs.copy()
+        seq = 99_990_000 + pk.seq
+        if fault == "malformed":
+            bad = M.packet_to_msg(pk.k, seq, np.hstack([u, u[:, :1]]), P_NS)
+        elif fault == "nonfinite":
+            u[0, 0] = np.inf
+            bad = M.packet_to_msg(pk.k, seq, u, P_NS)
+        elif fault == "outside_U":
+            bad = M.packet_to_msg(pk.k, seq, u + 100.0, P_NS)
+        elif fault == "stale":
+            if pk.k == 0:
+                return
+            bad = M.packet_to_msg(pk.k - 1, seq, u, P_NS)
+        elif fault == "duplicate":
+            bad = M.packet_to_msg(pk.k, pk.seq, u, P_NS)
+        else:  # future
+            bad = M.packet_to_msg(pk.k + 5000, seq, u, P_NS)
+        self._publish(self.packet_pub, bad, "packet", fault)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=10)
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.try_shutdown(context=self.context)
+
+
+def test_faults_are_rejected_counted_and_the_run_completes(graph, tmp_path, paper_scenario, paper_abstraction,
+                                                           paper_abstraction_path, phi1_plan):
+    steps, seed, n_faults = 200, 3, 12
+    injector = Injector(graph.domain, n_faults)
+    try:
+        graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
+        graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=steps, seed=seed,
+                    time_scale=0.2, packet_timeout=20.0)
+        graph.expect_ok("plant", "controller")
+        end = time.monotonic() + 30
+        while len(injector.truth) < steps + 1 and time.monotonic() < end:
+            time.sleep(0.05)
+    finally:
+        injector.close()
+    plant_log, ctrl_log = graph.log("plant"), graph.log("controller")
+    assert "packet rejected" in plant_log and "state rejected" in ctrl_log, (injector.injected, len(injector.truth))
+
+    sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
+    truth = sorted(injector.truth, key=lambda g: g.k)
+    assert [g.k for g in truth] == list(range(steps + 1))
+    np.testing.assert_array_equal(np.array([g.x for g in truth]), sim.states)  # nothing invalid was applied
+
+    # The counters the nodes announced at the end (the injector's own subscription saw them on the graph).
+    counters = _final_counters(graph.domain)
+    plant, ctrl = counters["plant"], counters["controller"]
+    assert plant["transmissions"] == sim.transmissions
+    inj_p, inj_s = injector.injected["packet"], injector.injected["state"]
+    assert len(inj_p) == n_faults and len(inj_s) >= n_faults - 2
+    for reason in ("malformed", "nonfinite", "outside_U"):
+        assert plant["rejected"][reason] == inj_p.count(reason), reason
+    assert sum(plant["rejected"].values()) >= len(inj_p)                   # plus echoes of resends
+    assert sum(ctrl["rejected"].values()) == len(inj_s)                    # every faulty state, only those
+    for reason in ("malformed", "nonfinite"):
+        assert ctrl["rejected"][reason] == inj_s.count(reason), reason
+    assert plant["resends"] >= 0 and plant["states_sent"] == sim.transmissions + plant["resends"]
+
+
+_FINAL: dict[int, dict] = {}
+
+
+def _final_counters(domain: int, timeout: float = 30.0) -> dict:
+    """The plant's and controller's counters from their 'done' announcements on /ncs/run_info."""
+    end = time.monotonic() + timeout
+    while len(_FINAL[domain]) < 2 and time.monotonic() < end:
+        time.sleep(0.05)
+    return _FINAL[domain]
+
+
+@pytest.fixture(autouse=True)
+def _capture_done(request, graph):
+    """Capture the nodes' 'done' announcements on the test's domain (transient local, so late is fine)."""
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=graph.domain)
+    node = rclpy.create_node("done_capture", context=ctx)
+    got: dict[str, dict] = {}
+
+    def on(msg):
+        try:
+            who, event, values = M.info_from_msg(msg)
+        except M.MessageError:
+            return
+        if event == "done":
+            got[who] = values.get("counters", {})
+
+    node.create_subscription(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO, on, M.qos_profile(M.TOPIC_RUN_INFO))
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    stop = threading.Event()
+    th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)],
+                          daemon=True)
+    th.start()
+    _FINAL[graph.domain] = got
+    yield
+    stop.set()
+    th.join(timeout=10)
+    node.destroy_node()
+    ex.shutdown()
+    rclpy.try_shutdown(context=ctx)
+
+
+def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_scenario, paper_abstraction,
+                                                       paper_abstraction_path, phi1_plan):
+    steps, seed = 400, 1
+    bag = tmp_path / "killed_bag"
+    rec = graph.start("recorder", "recorder_node", bag=bag, flush_period=0.1)
+    graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=steps, seed=seed,
+                time_scale=0.15, packet_timeout=20.0)
+    mcap = bag / "killed_bag_0.mcap"
+    end = time.monotonic() + 120
+    while time.monotonic() < end and not (mcap.is_file() and read_bag(mcap).count(M.TOPIC_GROUND_TRUTH) >= 40):
+        time.sleep(0.05)  # wait until a few chunks of the run are on disk (read while it is being written)
+    os.kill(rec.pid, signal.SIGKILL)
+    rec.wait(timeout=30)
+    graph.expect_ok("plant", "controller")  # the run goes on without the recorder
+
+    b = read_bag(bag)
+    assert b.truncated
+    run = load_run(bag)
+    X, _ = run.trajectory()  # the ground truth recorded is one gap-free prefix 0..K
+    K = X.shape[0] - 1
+    assert 0 < K < steps
+    sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
+    np.testing.assert_array_equal(X, sim.states[:K + 1])
+    assert run.comm_steps.tolist() == [k for k in sim.comm_steps.tolist() if k <= run.comm_steps.max()]
+    assert run.info("plant", "done") is None  # the end of the run is not in the bag
