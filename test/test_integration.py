@@ -84,7 +84,8 @@ def graph(request, tmp_path, monkeypatch):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # the test process's own nodes, too
     domains = {"test_networked_run_equals_offline_and_replays_the_same": 211,
                "test_faults_are_rejected_counted_and_the_run_completes": 212,
-               "test_recorder_killed_mid_run_leaves_a_readable_bag": 213}
+               "test_recorder_killed_mid_run_leaves_a_readable_bag": 213,
+               "test_ctrl_c_stops_the_nodes_cleanly": 214}
     g = Graph(domains[request.node.name], tmp_path)
     yield g
     g.close()
@@ -167,11 +168,14 @@ class Injector:
         self.node.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_GROUND_TRUTH,
                                       lambda m: self.truth.append(M.state_from_msg(m, P_NS)),
                                       M.qos_profile(M.TOPIC_GROUND_TRUTH))
+        self.done: dict[str, dict] = {}  # node -> the counters of its 'done' announcement
+        self.node.create_subscription(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO, self.on_info,
+                                      M.qos_profile(M.TOPIC_RUN_INFO))
         # It stands in for the recorder: the plant then starts only once the injector hears every topic.
         from ncs_ltl.ros.common import Announcer
 
         self.announcer = Announcer(self.node, "recorder")
-        self._subs = [s for s in self.node.subscriptions if s.topic_name != M.TOPIC_RUN_INFO]
+        self._subs = {s.topic_name: s for s in self.node.subscriptions}
         self._announced = False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -179,11 +183,18 @@ class Injector:
 
     def _spin(self) -> None:
         while not self._stop.is_set():
-            if not self._announced and all(s.get_publisher_count() >= 2 for s in self._subs[:2]) \
-                    and self._subs[2].get_publisher_count() >= 1:
-                self.announcer.announce("ready", {"matched": True})  # (its own publishers count once)
+            subs = self._subs  # its own state and packet publishers count once each
+            if not self._announced and subs[M.TOPIC_STATE].get_publisher_count() >= 2 \
+                    and subs[M.TOPIC_PACKET].get_publisher_count() >= 2 \
+                    and subs[M.TOPIC_GROUND_TRUTH].get_publisher_count() >= 1:
+                self.announcer.announce("ready", {"matched": True})
                 self._announced = True
             self.executor.spin_once(timeout_sec=0.01)
+
+    def on_info(self, msg) -> None:
+        node, event, values = M.info_from_msg(msg)
+        if event == "done":
+            self.done[node] = values.get("counters", {})
 
     def _first_time(self, kind: str, k: int, seq: int) -> bool:
         """Real messages only, once each (the injector also hears its own faults, duplicates included)."""
@@ -268,21 +279,19 @@ def test_faults_are_rejected_counted_and_the_run_completes(graph, tmp_path, pape
                     time_scale=0.2, packet_timeout=20.0)
         graph.expect_ok("plant", "controller")
         end = time.monotonic() + 30
-        while len(injector.truth) < steps + 1 and time.monotonic() < end:
+        while (len(injector.truth) < steps + 1 or len(injector.done) < 2) and time.monotonic() < end:
             time.sleep(0.05)
     finally:
         injector.close()
     plant_log, ctrl_log = graph.log("plant"), graph.log("controller")
-    assert "packet rejected" in plant_log and "state rejected" in ctrl_log, (injector.injected, len(injector.truth))
+    assert "packet rejected" in plant_log and "state rejected" in ctrl_log  # logged with the reason
 
     sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
     truth = sorted(injector.truth, key=lambda g: g.k)
     assert [g.k for g in truth] == list(range(steps + 1))
     np.testing.assert_array_equal(np.array([g.x for g in truth]), sim.states)  # nothing invalid was applied
 
-    # The counters the nodes announced at the end (the injector's own subscription saw them on the graph).
-    counters = _final_counters(graph.domain)
-    plant, ctrl = counters["plant"], counters["controller"]
+    plant, ctrl = injector.done["plant"], injector.done["controller"]  # the counters they announced at the end
     assert plant["transmissions"] == sim.transmissions
     inj_p, inj_s = injector.injected["packet"], injector.injected["state"]
     assert len(inj_p) == n_faults and len(inj_s) >= n_faults - 2
@@ -293,52 +302,6 @@ def test_faults_are_rejected_counted_and_the_run_completes(graph, tmp_path, pape
     for reason in ("malformed", "nonfinite"):
         assert ctrl["rejected"][reason] == inj_s.count(reason), reason
     assert plant["resends"] >= 0 and plant["states_sent"] == sim.transmissions + plant["resends"]
-
-
-_FINAL: dict[int, dict] = {}
-
-
-def _final_counters(domain: int, timeout: float = 30.0) -> dict:
-    """The plant's and controller's counters from their 'done' announcements on /ncs/run_info."""
-    end = time.monotonic() + timeout
-    while len(_FINAL[domain]) < 2 and time.monotonic() < end:
-        time.sleep(0.05)
-    return _FINAL[domain]
-
-
-@pytest.fixture(autouse=True)
-def _capture_done(request, graph):
-    """Capture the nodes' 'done' announcements on the test's domain (transient local, so late is fine)."""
-    from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
-
-    ctx = Context()
-    rclpy.init(context=ctx, domain_id=graph.domain)
-    node = rclpy.create_node("done_capture", context=ctx)
-    got: dict[str, dict] = {}
-
-    def on(msg):
-        try:
-            who, event, values = M.info_from_msg(msg)
-        except M.MessageError:
-            return
-        if event == "done":
-            got[who] = values.get("counters", {})
-
-    node.create_subscription(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO, on, M.qos_profile(M.TOPIC_RUN_INFO))
-    ex = SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
-    stop = threading.Event()
-    th = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.01) for _ in iter(stop.is_set, True)],
-                          daemon=True)
-    th.start()
-    _FINAL[graph.domain] = got
-    yield
-    stop.set()
-    th.join(timeout=10)
-    node.destroy_node()
-    ex.shutdown()
-    rclpy.try_shutdown(context=ctx)
 
 
 def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_scenario, paper_abstraction,
@@ -367,3 +330,22 @@ def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_sc
     np.testing.assert_array_equal(X, sim.states[:K + 1])
     assert run.comm_steps.tolist() == [k for k in sim.comm_steps.tolist() if k <= run.comm_steps.max()]
     assert run.info("plant", "done") is None  # the end of the run is not in the bag
+
+
+def test_ctrl_c_stops_the_nodes_cleanly(graph, tmp_path, paper_abstraction_path):
+    """SIGINT before the run is over: every node exits with 130 and no traceback; the bag is finished."""
+    bag = tmp_path / "interrupted"
+    graph.start("recorder", "recorder_node", bag=bag)
+    graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=100000, time_scale=0.05)
+    end = time.monotonic() + 120
+    while time.monotonic() < end and "starting at k = 0" not in graph.log("plant"):
+        time.sleep(0.05)
+    time.sleep(0.5)
+    for name in ("plant", "controller", "recorder"):
+        graph.procs[name].send_signal(signal.SIGINT)
+    for name in ("plant", "controller", "recorder"):
+        assert graph.wait(name, timeout=30) == 130, graph.log(name)
+        assert "Traceback" not in graph.log(name)
+    b = read_bag(bag)
+    assert not b.truncated and b.count(M.TOPIC_GROUND_TRUTH) > 0  # finished by the recorder's shut-down

@@ -161,10 +161,8 @@ class ControllerNode(Node):
             self.counters["rejected"][verdict.reason] += 1
             self.get_logger().warning(f"state rejected: {verdict}")
             return
-        resend = verdict.k == self.last_k
+        resend = verdict.k == self.last_k  # same answer: the controller is a pure function of (k, x_k)
         pkt = self.last_packet if resend else self.controller.packet(verdict.k, verdict.x)
-        if resend and pkt is None:  # pragma: no cover - last_k is set together with last_packet
-            return
         self.last_k, self.last_seq = verdict.k, verdict.seq
         self.next_comm_step, self.last_packet = pkt.next_comm_step, pkt
         self.counters["states_accepted"] += 1

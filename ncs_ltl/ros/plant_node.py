@@ -20,8 +20,9 @@ the same transmissions). The protocol, in :class:`PlantProtocol`:
 - ``time_scale`` 0: lockstep, as fast as the exchange allows; ``s > 0``: one
   step every ``s * step_period`` seconds of wall time (1.0 = real time); in
   both, no step runs without its input;
-- after step ``steps``: announce ``done`` with its counters on
-  ``/ncs/run_info`` and exit.
+- after step ``steps``: announce ``done`` on ``/ncs/run_info`` with its
+  counters (states sent, resends, timeouts, rejections per reason, and the
+  round trip from each state's publication to its packet's acceptance) and exit.
 
 Run with ``ros2 run ncs_ltl plant --ros-args --params-file config/plant.yaml``,
 ``ncs-ltl-plant --ros-args ...`` or ``python -m ncs_ltl.ros.plant_node --ros-args ...``.
