@@ -98,7 +98,7 @@ def main() -> int:
         tp = TubeProblem(scenario.model.A, scenario.model.B, Hz, scenario.Z.vertices, hW, scenario.U,
                          scenario.regions[j].polytope, s.centers, free.clearance(s.centers))
         t0 = time.perf_counter()
-        sol, _ = solve_problem1(tp)
+        sol = solve_problem1(tp)
         t_pkg = time.perf_counter() - t0
         t0 = time.perf_counter()
         status, eps0_cvx = cvxpy_problem1(tp, solver)

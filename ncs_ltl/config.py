@@ -68,6 +68,12 @@ class AbstractionSettings:
         Fraction of the input bound the nominal trajectory may use (the rest
         is left to the tube's vertex inputs to reject disturbances); it also
         sets the nominal's peak speed.
+    nominal_speed : float
+        Peak speed of the nominal trajectory in state units per second (per
+        step for a discrete model given without a period); 0 chooses it from
+        the input: ``speed_fraction / 4`` of the per-step displacement ``B U``
+        (0.75 per second on the example). A slower nominal gives longer
+        transitions but larger tubes, hence fewer transmissions.
     max_cover_samples : int
         Most start samples tried per pair for Remark 2's cover of ``R_i``.
     second_stage : bool
@@ -88,6 +94,7 @@ class AbstractionSettings:
     planner_time: float = 0.05
     planner_iterations: int = 300
     speed_fraction: float = 0.5
+    nominal_speed: float = 0.0
     max_cover_samples: int = 9
     second_stage: bool = True
     tube_weight: float = 1.0
@@ -416,7 +423,7 @@ def _settings(value: Any) -> AbstractionSettings:
         raise ScenarioError("abstraction.planner_time: must be positive")
     if s.planner_iterations < 1:
         raise ScenarioError("abstraction.planner_iterations: must be at least 1")
-    for key in ("tube_weight", "margin_weight"):
+    for key in ("tube_weight", "margin_weight", "nominal_speed"):
         if not math.isfinite(getattr(s, key)) or getattr(s, key) < 0:
             raise ScenarioError(f"abstraction.{key}: must be a non-negative number")
     if not 0 < s.speed_fraction <= 1:

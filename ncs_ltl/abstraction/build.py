@@ -40,7 +40,8 @@ from .trajectory import (
     ClearanceGrid, FreeSpace, Nominal, Route, nominal_trajectory, plan_routes, route_job, steps_for,
 )
 from .tubes import (
-    TubeProblem, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, solve_problem1, solve_second_stage,
+    TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, d2_split_caps, eps0_needed, solve_problem1,
+    solve_second_stage,
 )
 
 #: ``progress(done, total, label)`` is called after each unit of work.
@@ -77,8 +78,8 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> A
     scenario : Scenario
         A validated scenario.
     progress : callable, optional
-        ``progress(done, total, label)``, called after the routes are planned and
-        after each pair and each self-loop.
+        ``progress(done, total, label)``, called after the route queries are set
+        up and after each pair and each self-loop.
 
     Returns
     -------
@@ -106,15 +107,15 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> A
                          [r.polytope for r in regions])
     jobs = [route_job(spaces[(i, j)], centres[i], centres[j], grid.bottleneck((i, j), centres[i], centres[j]),
                       grid.cell_gauge) for (i, j) in pairs]
-    routes = plan_routes(jobs, scenario.abstraction)
-    route_overhead = (time.perf_counter() - t_jobs - sum(r.time_s for r in routes)) / max(len(pairs), 1)
-    tick("routes")
+    share = (time.perf_counter() - t_jobs) / max(len(pairs), 1)  # grid and route queries, per pair
+    tick("route queries")
 
+    # Routes arrive while the pairs are analysed: the planner child and this process overlap.
     transitions: dict[tuple[str, str], Transition] = {}
-    for (i, j), route in zip(pairs, routes):
+    for (i, j), route in zip(pairs, plan_routes(jobs, scenario.abstraction)):
         t0 = time.perf_counter()
         tr = _analyse_pair(scenario, regions[i], regions[j], spaces[(i, j)], route)
-        elapsed = time.perf_counter() - t0 + route.time_s + route_overhead
+        elapsed = time.perf_counter() - t0 + route.time_s + share
         transitions[(tr.source, tr.target)] = Transition(
             tr.source, tr.target, tr.exists, tr.reason, tr.L, tr.samples, tr.checks, time_s=elapsed)
         tick(f"{tr.source}->{tr.target}")
@@ -163,89 +164,119 @@ def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, r
     return Transition(Ri.name, Rj.name, False, best.reason, 0, (), checks)
 
 
+@dataclass(frozen=True, eq=False)
+class _SampleResult:
+    """Tubes of one start sample, or the reason there are none."""
+
+    sample: TubeSample | None
+    reason: str | None
+    eps0: float | None  # Problem 1's optimal eps_0 when the first stage was solved
+    lp_status: str
+
+
+def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, need: float, nom: Nominal,
+                  route: np.ndarray) -> _SampleResult:
+    """Tubes for one nominal trajectory that pass (D.1) for ``need`` and (D.2), or the first failing reason.
+
+    With the second stage on, its LP is tried first with ``eps_0`` held at
+    ``need`` and (D.2) caps from the geometry alone (:func:`d2_split_caps`): when
+    it is feasible, Problem 1 is feasible with ``eps_0 >= need``, i.e. (D.1)
+    holds, and one LP did it all. Otherwise (or with the second stage off)
+    Problem 1 is solved as written, (D.1) is tested on its optimum, and the
+    second stage follows with caps from that optimum.
+    """
+    s = scenario.abstraction
+    Z = scenario.Z
+    asm = assemble(tp)
+    if s.second_stage and tp.eps_bar[0] >= need:
+        caps = d2_split_caps(tp.centers, Z, Ri.polytope, Rj.polytope)
+        direct = solve_second_stage(tp, asm, _hold(need, float(tp.eps_bar[0])), caps, s.tube_weight,
+                                    s.margin_weight)
+        if direct.ok and check_d2(tp.centers, direct.eps, Z, Ri.polytope, Rj.polytope):
+            return _SampleResult(_sample(tp, direct, nom, route), None, None, direct.status)
+    first = solve_problem1(tp, asm)
+    if not first.ok:
+        return _SampleResult(None, "LP infeasible", None, first.status)
+    eps0 = float(first.eps[0])
+    if eps0 < need:
+        return _SampleResult(None, "D.1 fails", eps0, first.status)
+    final = first
+    if s.second_stage:
+        caps = d2_caps(tp.centers, first.eps, Z, Ri.polytope, Rj.polytope)
+        second = solve_second_stage(tp, asm, _hold(need, eps0), caps, s.tube_weight, s.margin_weight)
+        if second.ok:
+            final = second
+    if not check_d2(tp.centers, final.eps, Z, Ri.polytope, Rj.polytope):
+        return _SampleResult(None, "D.2 fails", eps0, first.status)
+    return _SampleResult(_sample(tp, final, nom, route), None, eps0, first.status)
+
+
+def _sample(tp: TubeProblem, sol, nom: Nominal, route: np.ndarray) -> TubeSample:
+    return TubeSample(
+        centers=tp.centers.copy(), eps=sol.eps.copy(), vertex_inputs=sol.vertex_inputs.copy(),
+        nominal_inputs=nom.inputs.copy(), route=np.asarray(route, dtype=float).copy(), margins=sol.margins.copy())
+
+
 def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: np.ndarray,
              slowdown: float) -> _Attempt:
     s = scenario.abstraction
     Hz = gauge_matrix(scenario.Z)
     Zv = scenario.Z.vertices
     hW = scenario.W.support(Hz)
-    start = route[0]
+    speed = _speed_per_step(scenario)
     base = {"slowdown": slowdown}
 
     def problem(nom: Nominal) -> TubeProblem:
-        eps_bar = free.clearance(nom.centers)
         return TubeProblem(scenario.model.A, scenario.model.B, Hz, Zv, hW, scenario.U, Rj.polytope,
-                           nom.centers, eps_bar)
+                           nom.centers, free.clearance(nom.centers))
 
     # --- one sample from the Chebyshev centre.
-    L = steps_for(route, scenario.model, scenario.U, s.speed_fraction, slowdown)
+    start = route[0]
+    L = steps_for(route, scenario.model, scenario.U, s.speed_fraction, slowdown, speed)
     nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
     if nom is None:
         return _Attempt(None, "no route", {**base, "nominal": "QP infeasible", "D1": False, "D2": False})
-    tp = problem(nom)
     need = eps0_needed(start, Ri.polytope.vertices, Hz)
-    sol, asm = solve_problem1(tp)
-    checks = {**base, "nominal": "ok", "lp_status": sol.status, "eps0": float(sol.eps[0]), "eps0_needed": need,
-              "samples": 1}
-    if not sol.ok:
-        return _Attempt(None, "LP infeasible", {**checks, "D1": False, "D2": False})
-    if sol.eps[0] >= need:
-        sample, d2 = _finish(scenario, Ri, Rj, tp, asm, sol, nom, route, _hold(need, sol.eps[0]))
-        checks.update(D1=True, D2=d2, cover="single tube")
-        if not d2:
-            return _Attempt(None, "D.2 fails", checks)
-        return _Attempt((sample,), None, checks)
+    res = _solve_sample(scenario, Ri, Rj, problem(nom), need, nom, route)
+    checks = {**base, "nominal": "ok", "lp_status": res.lp_status, "eps0_needed": need, "samples": 1}
+    if res.eps0 is not None:
+        checks["eps0"] = res.eps0
+    if res.sample is not None:
+        return _Attempt((res.sample,), None, {**checks, "D1": True, "D2": True, "cover": "single tube"})
+    if res.reason != "D.1 fails":
+        return _Attempt(None, res.reason, {**checks, "D1": res.reason == "D.2 fails", "D2": False})
 
     # --- Remark 2: grid pieces of R_i, one start sample each, all with the same L.
     reason, cover_checks = "D.1 fails", {**checks, "D1": False, "D2": False}
     for shape in cover_grids(Ri.polytope, scenario.Z, s.max_cover_samples):
         pieces = cover_pieces(Ri.polytope, shape)
         sample_routes = [np.vstack([pc.start, route]) for pc in pieces]  # piece centre -> R_i centre -> route
-        L = max(steps_for(r, scenario.model, scenario.U, s.speed_fraction, slowdown) for r in sample_routes)
+        L = max(steps_for(r, scenario.model, scenario.U, s.speed_fraction, slowdown, speed) for r in sample_routes)
         samples: list[TubeSample] = []
-        eps0s: list[float] = []
-        ok = True
         for pc, r in zip(pieces, sample_routes):
             nom_m = nominal_trajectory(scenario.model, scenario.U, free, r, pc.start, r[-1], L, s.speed_fraction)
             if nom_m is None:
-                ok = False
                 break
-            tp_m = problem(nom_m)
-            need_m = eps0_needed(pc.start, pc.vertices, Hz)
-            sol_m, asm_m = solve_problem1(tp_m)
-            if not sol_m.ok or sol_m.eps[0] < need_m:
-                ok = False
+            res_m = _solve_sample(scenario, Ri, Rj, problem(nom_m), eps0_needed(pc.start, pc.vertices, Hz), nom_m, r)
+            if res_m.sample is None:
+                if res_m.reason == "D.2 fails":
+                    reason = "D.2 fails"
                 break
-            sample, d2 = _finish(scenario, Ri, Rj, tp_m, asm_m, sol_m, nom_m, r, _hold(need_m, sol_m.eps[0]))
-            if not d2:
-                ok, reason = False, "D.2 fails"
-                break
-            samples.append(sample)
-            eps0s.append(float(sol_m.eps[0]))
-        if ok:
+            samples.append(res_m.sample)
+        else:
             return _Attempt(tuple(samples), None, {
-                **checks, "eps0": min(eps0s), "samples": len(samples), "D1": True, "D2": True,
+                **checks, "samples": len(samples), "D1": True, "D2": True,
                 "cover": f"{'x'.join(map(str, shape))} grid pieces of {Ri.name}"})
     return _Attempt(None, reason, cover_checks)
 
 
+def _speed_per_step(scenario: Scenario) -> float:
+    """``nominal_speed`` in state units per step (per second times the period; 0 = automatic)."""
+    v = scenario.abstraction.nominal_speed
+    period = scenario.model.period
+    return v * period if period > 0 else v
+
+
 def _hold(need: float, eps0_max: float) -> float:
-    """``eps_0`` of the second stage: what (D.1) needs, with a hair of slack when the first stage allows it."""
+    """``eps_0`` of the second stage: what (D.1) needs, with a hair of slack where ``eps0_max`` allows it."""
     return float(min(need + 1e-7, eps0_max))
-
-
-def _finish(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, asm, sol, nom: Nominal,
-            route: np.ndarray, eps0: float) -> tuple[TubeSample, bool]:
-    """Second stage (if enabled) and (D.2) for one sample that passed (D.1)."""
-    s = scenario.abstraction
-    final = sol
-    if s.second_stage:
-        caps = d2_caps(tp.centers, sol.eps, scenario.Z, Ri.polytope, Rj.polytope)
-        second = solve_second_stage(tp, asm, eps0, caps, s.tube_weight, s.margin_weight)
-        if second.ok:
-            final = second
-    d2 = check_d2(tp.centers, final.eps, scenario.Z, Ri.polytope, Rj.polytope)
-    sample = TubeSample(
-        centers=tp.centers.copy(), eps=final.eps.copy(), vertex_inputs=final.vertex_inputs.copy(),
-        nominal_inputs=nom.inputs.copy(), route=np.asarray(route, dtype=float).copy(), margins=final.margins.copy())
-    return sample, d2

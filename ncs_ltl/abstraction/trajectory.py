@@ -33,7 +33,7 @@ import math
 import multiprocessing
 import time
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Iterator, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -211,32 +211,39 @@ class Route:
     time_s: float = 0.0
 
 
-def plan_routes(jobs: Sequence[RouteJob], settings: AbstractionSettings) -> list[Route]:
-    """Plan every route in one forked child process (see the module docstring)."""
+def plan_routes(jobs: Sequence[RouteJob], settings: AbstractionSettings) -> Iterator[Route]:
+    """Plan every route in one forked child process (see the module docstring).
+
+    Routes are yielded in the order of ``jobs`` as soon as the child has each
+    one, so that the caller's LPs for one pair run while the next is planned.
+    """
     if not jobs:
-        return []
+        return
     ctx = multiprocessing.get_context("fork")
     recv, send = ctx.Pipe(duplex=False)
     proc = ctx.Process(target=_planner_child, args=(send, list(jobs), settings), daemon=True)
     proc.start()
     send.close()
+    # A wall-clock guard only: attempts are bounded by iterations, so time never changes a route.
+    guard = 30.0 + 10.0 * settings.planner_time * len(jobs)
     try:
-        # A wall-clock guard only: attempts are bounded by iterations, so time never changes a route.
-        guard = 30.0 + 10.0 * settings.planner_time * len(jobs)
-        if not recv.poll(guard):
-            raise SolverError(f"route planner (OMPL) did not answer within {guard:.0f} s")
-        status, payload = recv.recv()
-    except (EOFError, OSError):
-        raise SolverError("route planner (OMPL) process died") from None
+        for _ in jobs:
+            try:
+                if not recv.poll(guard):
+                    raise SolverError(f"route planner (OMPL) did not answer within {guard:.0f} s")
+                status, payload = recv.recv()
+            except (EOFError, OSError):
+                raise SolverError("route planner (OMPL) process died") from None
+            if status != "ok":
+                raise SolverError(f"route planner (OMPL) failed: {payload}")
+            w, c, it, t = payload
+            yield Route(None if w is None else np.asarray(w, dtype=float), c, it, t)
     finally:
         recv.close()
         proc.join(timeout=5.0)
         if proc.is_alive():
             proc.kill()
             proc.join()
-    if status != "ok":
-        raise SolverError(f"route planner (OMPL) failed: {payload}")
-    return [Route(None if w is None else np.asarray(w, dtype=float), c, it, t) for (w, c, it, t) in payload]
 
 
 def _planner_child(conn, jobs: list[RouteJob], settings: AbstractionSettings) -> None:  # pragma: no cover - child
@@ -247,11 +254,9 @@ def _planner_child(conn, jobs: list[RouteJob], settings: AbstractionSettings) ->
 
         ou.RNG.setSeed(int(settings.seed) + 1)  # before any sampling; OMPL rejects seed 0
         ou.setLogLevel(ou.LOG_NONE)
-        out = []
         for job in jobs:
             t0 = time.perf_counter()
-            out.append(_plan_one(ob, og, job, settings) + (time.perf_counter() - t0,))
-        conn.send(("ok", out))
+            conn.send(("ok", _plan_one(ob, og, job, settings) + (time.perf_counter() - t0,)))
     except BaseException as exc:  # noqa: BLE001 - everything is reported to the parent as one line
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
     finally:
@@ -422,18 +427,24 @@ def reference_points(route: FloatArray, L: int) -> FloatArray:
     return np.column_stack([np.interp(s, cum, route[:, i]) for i in range(route.shape[1])])
 
 
-def steps_for(route: FloatArray, model: LTIModel, U: Polytope, speed_fraction: float, slowdown: float = 1.0) -> int:
-    """Horizon ``L`` for a route: peak speed a fraction of the per-step displacement ``B U`` allows.
+def steps_for(route: FloatArray, model: LTIModel, U: Polytope, speed_fraction: float, slowdown: float = 1.0,
+              speed: float = 0.0) -> int:
+    """Horizon ``L`` for a route from the nominal's peak speed.
 
-    The per-step reach of the input is taken as the mean of the support of
-    ``B U`` along the 2n axis directions; the peak nominal speed is
-    ``speed_fraction / 2`` of it (the other half is left to the drift ``A x``),
-    divided by ``slowdown``.
+    The peak speed is ``speed`` (state units per step) when positive; otherwise
+    ``speed_fraction / 4`` of the per-step reach of the input, taken as the mean
+    of the support of ``B U`` along the 2n axis directions (the rest of the
+    nominal's share of the input is left to the drift ``A x``; a slow nominal
+    leaves the vertex inputs room to keep the tubes large). It is divided by
+    ``slowdown``.
     """
     n = model.n
-    dirs = np.vstack([np.eye(n), -np.eye(n)])
-    reach = float(np.mean(U.support(dirs @ model.B)))
-    v_peak = max(0.5 * speed_fraction * reach / slowdown, 1e-9)
+    if speed > 0:
+        v_peak = speed / slowdown
+    else:
+        dirs = np.vstack([np.eye(n), -np.eye(n)])
+        reach = float(np.mean(U.support(dirs @ model.B)))
+        v_peak = max(0.25 * speed_fraction * reach / slowdown, 1e-9)
     return max(int(math.ceil(route_length(route) / ((1 - RAMP_FRACTION) * v_peak))), 2)
 
 

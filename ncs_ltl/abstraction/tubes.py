@@ -138,22 +138,30 @@ class _Assembled:
             sparse.csr_matrix((kt, self.n_u + L)),
         ])
         term_rhs = bj - Hj @ tp.centers[-1]
-        # Inputs (eq. constraint_u).
-        ku = tp.U.H.shape[0]
-        inp = sparse.hstack([
-            sparse.csr_matrix((L * p * ku, L + 1)),
-            sparse.kron(sparse.eye(L * p), tp.U.H),
-            sparse.csr_matrix((L * p * ku, L)),
-        ])
-        inp_rhs = np.tile(tp.U.b, L * p)
-        self.A_ub = sparse.vstack([dyn, term, inp], format="csr")
-        self.b_ub = np.concatenate([dyn_rhs, term_rhs, inp_rhs]) - LP_MARGIN
+        # Inputs (eq. constraint_u): variable bounds for a box U, rows otherwise.
+        self.u_lo = np.full(self.n_u, -np.inf)
+        self.u_hi = np.full(self.n_u, np.inf)
+        blocks = [dyn, term]
+        rhs = [dyn_rhs, term_rhs]
+        if tp.U.box is not None:
+            self.u_lo = np.tile(tp.U.box[0] + LP_MARGIN, L * p)
+            self.u_hi = np.tile(tp.U.box[1] - LP_MARGIN, L * p)
+        else:
+            ku = tp.U.H.shape[0]
+            blocks.append(sparse.hstack([
+                sparse.csr_matrix((L * p * ku, L + 1)),
+                sparse.kron(sparse.eye(L * p), tp.U.H),
+                sparse.csr_matrix((L * p * ku, L)),
+            ]))
+            rhs.append(np.tile(tp.U.b, L * p))
+        self.A_ub = sparse.vstack(blocks, format="csr")
+        self.b_ub = np.concatenate(rhs) - LP_MARGIN
         self.n_var = self.n_eps + self.n_u + L
 
     def solve(self, c: FloatArray, eps_lo: FloatArray, eps_hi: FloatArray, free_margins: bool) -> TubeSolution:
         L = self.L
-        lo = np.concatenate([eps_lo, np.full(self.n_u, -np.inf), np.zeros(L)])
-        hi = np.concatenate([eps_hi, np.full(self.n_u, np.inf), np.full(L, np.inf if free_margins else 0.0)])
+        lo = np.concatenate([eps_lo, self.u_lo, np.zeros(L)])
+        hi = np.concatenate([eps_hi, self.u_hi, np.full(L, np.inf if free_margins else 0.0)])
         if np.any(hi < lo):
             return _infeasible(L, self.p, self.m)
         res = linprog(c, A_ub=self.A_ub, b_ub=self.b_ub, bounds=np.column_stack([lo, hi]), method="highs")
@@ -161,7 +169,8 @@ class _Assembled:
             return _infeasible(L, self.p, self.m, "infeasible" if res.status == 2 else str(res.message))
         x = res.x
         eps = np.clip(x[: self.n_eps], eps_lo, eps_hi)
-        u = x[self.n_eps: self.n_eps + self.n_u].reshape(L, self.p, self.m)
+        # Clipped into the bounds that HiGHS meets only to its tolerance (the margin absorbs the change).
+        u = np.clip(x[self.n_eps: self.n_eps + self.n_u], self.u_lo, self.u_hi).reshape(L, self.p, self.m)
         d = np.maximum(x[self.n_eps + self.n_u:], 0.0)
         return TubeSolution("optimal", eps, u, d)
 
@@ -170,20 +179,20 @@ def _infeasible(L: int, p: int, m: int, status: str = "infeasible") -> TubeSolut
     return TubeSolution(status, np.zeros(L + 1), np.zeros((L, p, m)), np.zeros(L))
 
 
-def solve_problem1(tp: TubeProblem, eps0_min: float = 0.0) -> tuple[TubeSolution, "_Assembled"]:
-    """First stage: Problem 1 as written (maximise ``eps_0``), optionally with ``eps_0 >= eps0_min``.
+def assemble(tp: TubeProblem) -> "_Assembled":
+    """The sparse constraint matrix of Problem 1 (with margin columns), shared by both stages."""
+    return _Assembled(tp)
 
-    Returns the solution and the assembled LP, which :func:`solve_second_stage` reuses.
-    """
-    asm = _Assembled(tp)
+
+def solve_problem1(tp: TubeProblem, asm: "_Assembled | None" = None) -> TubeSolution:
+    """First stage: Problem 1 as written, maximise ``eps_0``."""
+    asm = assemble(tp) if asm is None else asm
     hi = np.asarray(tp.eps_bar, dtype=float).copy()
     if np.any(hi < 0):
-        return _infeasible(tp.L, asm.p, asm.m), asm
-    lo = np.zeros(tp.L + 1)
-    lo[0] = min(eps0_min, hi[0])
+        return _infeasible(tp.L, asm.p, asm.m)
     c = np.zeros(asm.n_var)
     c[0] = -1.0
-    return asm.solve(c, lo, hi, free_margins=False), asm
+    return asm.solve(c, np.zeros(tp.L + 1), hi, free_margins=False)
 
 
 def solve_second_stage(
@@ -192,6 +201,8 @@ def solve_second_stage(
     """Second stage (module docstring): ``eps_0 = eps0``, tube sizes below ``caps``, maximise tubes and margins."""
     L = tp.L
     hi = np.minimum(np.asarray(tp.eps_bar, dtype=float), caps)
+    if eps0 > hi[0]:
+        return _infeasible(L, tp.Zv.shape[0], tp.B.shape[1])
     lo = np.zeros(L + 1)
     lo[0] = hi[0] = eps0
     c = np.zeros(asm.n_var)
@@ -224,6 +235,27 @@ def check_d2(centers: FloatArray, eps: FloatArray, Z: Polytope, Ri: Polytope, Rj
     first = int(np.argmax(meet_j))
     di = distance_to_blocking(centers[inner][first:], Z, Ri)
     return bool(np.all(eps[inner][first:] < di - TUBE_TOL))
+
+
+def d2_split_caps(centers: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) -> FloatArray:
+    """Upper bounds on ``eps`` that imply (D.2), from the nominal trajectory alone.
+
+    With ``l'`` the first inner step whose centre is at least as close (in the
+    Z-gauge) to ``R_j`` as to ``R_i``, the inner tubes before ``l'`` stay just
+    short of ``R_j`` and those from ``l'`` on just short of ``R_i``.
+    """
+    L = centers.shape[0] - 1
+    caps = np.full(L + 1, np.inf)
+    if L < 2:
+        return caps
+    idx = np.arange(1, L)
+    dj = distance_to_blocking(centers[idx], Z, Rj)
+    di = distance_to_blocking(centers[idx], Z, Ri)
+    closer = dj <= di
+    first = int(np.argmax(closer)) if np.any(closer) else idx.size
+    caps[idx[:first]] = dj[:first] - D2_GAP
+    caps[idx[first:]] = di[first:] - D2_GAP
+    return caps
 
 
 def d2_caps(centers: FloatArray, eps: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) -> FloatArray:
