@@ -40,7 +40,7 @@ from .trajectory import (
     ClearanceGrid, FreeSpace, Nominal, Route, nominal_trajectory, plan_routes, route_job, steps_for,
 )
 from .tubes import (
-    TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, d2_split_caps, eps0_needed, solve_problem1,
+    TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, solve_problem1,
     solve_second_stage,
 )
 
@@ -179,7 +179,7 @@ def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, n
     """Tubes for one nominal trajectory that pass (D.1) for ``need`` and (D.2), or the first failing reason.
 
     With the second stage on, its LP is tried first with ``eps_0`` held at
-    ``need`` and (D.2) caps from the geometry alone (:func:`d2_split_caps`): when
+    ``need`` and (D.2) caps from the geometry alone (:func:`d2_caps`): when
     it is feasible, Problem 1 is feasible with ``eps_0 >= need``, i.e. (D.1)
     holds, and one LP did it all. Otherwise (or with the second stage off)
     Problem 1 is solved as written, (D.1) is tested on its optimum, and the
@@ -189,7 +189,7 @@ def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, n
     Z = scenario.Z
     asm = assemble(tp)
     if s.second_stage and tp.eps_bar[0] >= need:
-        caps = d2_split_caps(tp.centers, Z, Ri.polytope, Rj.polytope)
+        caps = d2_caps(tp.centers, Z, Ri.polytope, Rj.polytope)
         direct = solve_second_stage(tp, asm, _hold(need, float(tp.eps_bar[0])), caps, s.tube_weight,
                                     s.margin_weight)
         if direct.ok and check_d2(tp.centers, direct.eps, Z, Ri.polytope, Rj.polytope):
@@ -202,7 +202,7 @@ def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, n
         return _SampleResult(None, "D.1 fails", eps0, first.status)
     final = first
     if s.second_stage:
-        caps = d2_caps(tp.centers, first.eps, Z, Ri.polytope, Rj.polytope)
+        caps = d2_caps(tp.centers, Z, Ri.polytope, Rj.polytope, eps=first.eps)
         second = solve_second_stage(tp, asm, _hold(need, eps0), caps, s.tube_weight, s.margin_weight)
         if second.ok:
             final = second

@@ -237,12 +237,19 @@ def check_d2(centers: FloatArray, eps: FloatArray, Z: Polytope, Ri: Polytope, Rj
     return bool(np.all(eps[inner][first:] < di - TUBE_TOL))
 
 
-def d2_split_caps(centers: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) -> FloatArray:
-    """Upper bounds on ``eps`` that imply (D.2), from the nominal trajectory alone.
+def d2_caps(centers: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope, eps: FloatArray | None = None
+            ) -> FloatArray:
+    """Upper bounds on ``eps`` that imply (D.2) for any tube sizes below them.
 
-    With ``l'`` the first inner step whose centre is at least as close (in the
-    Z-gauge) to ``R_j`` as to ``R_i``, the inner tubes before ``l'`` stay just
-    short of ``R_j`` and those from ``l'`` on just short of ``R_i``.
+    A switch step ``l'`` is chosen, the inner tubes before it are capped just
+    short of ``R_j`` and the inner tubes from it on just short of ``R_i``.
+
+    - Without ``eps`` (from the nominal alone): ``l'`` is the first inner step
+      whose centre is at least as close (in the Z-gauge) to ``R_j`` as to ``R_i``.
+    - With the tube sizes ``eps`` of a solution: ``l'`` is the first inner step
+      at which those tubes meet ``R_j``, and a cap never goes below ``eps`` where
+      that already keeps clear, so a solution that satisfied (D.2) stays
+      feasible (a negative cap makes the second stage infeasible).
     """
     L = centers.shape[0] - 1
     caps = np.full(L + 1, np.inf)
@@ -251,35 +258,15 @@ def d2_split_caps(centers: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) 
     idx = np.arange(1, L)
     dj = distance_to_blocking(centers[idx], Z, Rj)
     di = distance_to_blocking(centers[idx], Z, Ri)
-    closer = dj <= di
-    first = int(np.argmax(closer)) if np.any(closer) else idx.size
-    caps[idx[:first]] = dj[:first] - D2_GAP
-    caps[idx[first:]] = di[first:] - D2_GAP
-    return caps
-
-
-def d2_caps(centers: FloatArray, eps: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) -> FloatArray:
-    """Upper bounds on ``eps`` that keep (D.2) for any tube sizes below them.
-
-    With ``l'`` the first inner step at which the given tubes ``eps`` meet ``R_j``
-    (``L`` if none), cap the inner tubes before ``l'`` just short of ``R_j`` and
-    the inner tubes from ``l'`` on just short of ``R_i``; a cap never goes below
-    the given ``eps`` where that already keeps clear, so a solution that satisfied
-    (D.2) stays feasible (a negative cap makes the second stage infeasible).
-    """
-    L = centers.shape[0] - 1
-    caps = np.full(L + 1, np.inf)
-    if L < 2:
-        return caps
-    idx = np.arange(1, L)
-    dj = distance_to_blocking(centers[idx], Z, Rj)
-    di = distance_to_blocking(centers[idx], Z, Ri)
-    meet = eps[idx] >= dj - TUBE_TOL
-    first = int(np.argmax(meet)) if np.any(meet) else idx.size
+    switch = (dj <= di) if eps is None else (eps[idx] >= dj - TUBE_TOL)
+    first = int(np.argmax(switch)) if np.any(switch) else idx.size
     before, after = idx[:first], idx[first:]
-    caps[before] = np.maximum(eps[before], dj[:first] - D2_GAP)
-    clear_i = eps[after] < di[first:] - TUBE_TOL
-    caps[after] = np.where(clear_i, np.maximum(eps[after], di[first:] - D2_GAP), di[first:] - D2_GAP)
+    caps[before] = dj[:first] - D2_GAP
+    caps[after] = di[first:] - D2_GAP
+    if eps is not None:
+        caps[before] = np.maximum(eps[before], caps[before])
+        clear_i = eps[after] < di[first:] - TUBE_TOL
+        caps[after] = np.where(clear_i, np.maximum(eps[after], caps[after]), caps[after])
     return caps
 
 
