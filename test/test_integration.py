@@ -123,7 +123,15 @@ def test_networked_run_equals_offline_and_replays_the_same(graph, tmp_path, pape
     check = verify_run(paper_scenario, paper_abstraction, phi1_plan, PAPER_FORMULAS["phi1"], X)
     assert check.tube_exits == 0 and check.obstacle_hits == 0 and check.outer_exits == 0
     assert check.trace_consistent and check.accepted is True
-    assert cli.main(["report", str(bag), "--no-figure"]) == 0
+    figure = tmp_path / "report.png"
+    assert cli.main(["report", str(bag), "--figure", str(figure)]) == 0
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from ncs_ltl.commands.report import make_report
+
+    rep = make_report(bag, draw=False)
+    assert rep.ok and rep.transmissions == sim.transmissions and rep.periodic == steps + 1
+    assert rep.lower_bound <= rep.transmissions and rep.tube_exits == 0 and rep.accepted is True
+    assert sum(rep.l_star_histogram.values()) == sim.transmissions
 
     # Replay the bag and record it again: the same traffic.
     bag2 = tmp_path / "replayed_bag"

@@ -263,6 +263,27 @@ def test_plant_node_runs_the_protocol_and_never_applies_a_bad_packet(ctx, paper_
     assert c["rejected"] == {**M.counters_template(), "nonfinite": 1, "outside_U": 1, "duplicate": 1, "stale": 1}
 
 
+def test_plant_and_controller_nodes_match_simulate_with_the_adversary(ctx, paper_scenario, paper_abstraction,
+                                                                      paper_abstraction_path):
+    """The adversarial disturbance needs the controller's tube schedule: the plant builds it from the plan
+    the controller announces, so the networked run still equals the offline one (phi3, H = 6 here)."""
+    from ncs_ltl.ros.controller_node import ControllerNode
+    from ncs_ltl.ros.plant_node import PlantNode
+
+    context, executor, _ = ctx
+    ab = Parameter("abstraction", value=str(paper_abstraction_path))
+    _add(ctx, ControllerNode(context=context, parameter_overrides=[ab, Parameter("formula", value="phi3"),
+                                                                   Parameter("horizon", value=6)]))
+    plant = _add(ctx, PlantNode(context=context, parameter_overrides=[
+        ab, Parameter("steps", value=150), Parameter("disturbance", value="adversarial"),
+        Parameter("wait_for_recorder", value=False)]))
+    spin_until(executor, lambda: plant.done.done(), timeout=60)
+    sim = simulate(paper_scenario, paper_abstraction, plan(paper_abstraction, PAPER_FORMULAS["phi3"]), 150,
+                   "adversarial", 0, horizon=6)
+    assert sorted(set(plant.protocol.sent_steps)) == sim.comm_steps.tolist()
+    np.testing.assert_array_equal(plant.protocol.plant.x, sim.states[-1])
+
+
 def test_plant_protocol_keeps_its_state_on_rejections(paper_scenario):
     plant = Plant(paper_scenario.model, paper_scenario.x0, make_disturbance("uniform", paper_scenario.W, 1))
     proto = __import__("ncs_ltl.ros.plant_node", fromlist=["PlantProtocol"]).PlantProtocol(
