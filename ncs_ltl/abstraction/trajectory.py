@@ -512,7 +512,7 @@ def nominal_trajectory(
     lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
     hi = np.concatenate([np.zeros(L * n), start, goal, u_hi, c_hi])
     solver = osqp.OSQP()
-    solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-7, eps_rel=1e-7, max_iter=40000, polishing=True,
+    solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=40000, polishing=True,
                  scaling=10)
     res = solver.solve(raise_error=False)
     if res.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):

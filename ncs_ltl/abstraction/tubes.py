@@ -164,7 +164,9 @@ class _Assembled:
         hi = np.concatenate([eps_hi, self.u_hi, np.full(L, np.inf if free_margins else 0.0)])
         if np.any(hi < lo):
             return _infeasible(L, self.p, self.m)
-        res = linprog(c, A_ub=self.A_ub, b_ub=self.b_ub, bounds=np.column_stack([lo, hi]), method="highs")
+        # Presolve finds little to remove in this LP and costs about a third of the solve time.
+        res = linprog(c, A_ub=self.A_ub, b_ub=self.b_ub, bounds=np.column_stack([lo, hi]), method="highs-ds",
+                      options={"presolve": False})
         if res.status != 0 or res.x is None:
             return _infeasible(L, self.p, self.m, "infeasible" if res.status == 2 else str(res.message))
         x = res.x
