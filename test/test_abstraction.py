@@ -178,7 +178,7 @@ def test_second_stage_grows_tubes_over_the_paper_objective(paper_scenario, paper
         assert s2.eps[1:].sum() + s2.margins.sum() >= s1.eps[1:].sum() - 1e-6
 
 
-def test_cli_abstract_prints_the_table_and_writes_the_file(tmp_path):
+def test_cli_abstract_prints_the_table_and_writes_the_file(tmp_path, paper_abstraction_path):
     out = tmp_path / "ab.json"
     proc = subprocess.run([sys.executable, "-m", "ncs_ltl.cli", "abstract", "config/paper_example.yaml", "-o", str(out)],
                           cwd=REPO, capture_output=True, text=True, timeout=300)
@@ -190,3 +190,5 @@ def test_cli_abstract_prints_the_table_and_writes_the_file(tmp_path):
     assert "abstraction" in proc.stderr  # the progress bar
     d = json.loads(out.read_text())
     assert d["format"] == "ncs_ltl.abstraction/1" and len(d["transitions"]) == 12
+    # Another process, the same seed: the same file as the one built in this process.
+    assert out.read_bytes() == Path(paper_abstraction_path).read_bytes()

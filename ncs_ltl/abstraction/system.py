@@ -11,8 +11,9 @@ File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/1"``)::
       "states": ["R1", ...], "labels": {"R1": "p1", ...}, "init": "R2",
       "transitions": [ {
           "source": "R1", "target": "R2", "exists": true, "reason": null,
-          "L": 57,
-          "checks": {"lp_status": "optimal", "eps0": 0.6, "D1": true, "D2": true, ...},
+          "L": 57,                                     # 0 (and no samples) when missing
+          "checks": {"D1": true, "D2": true, "eps0_needed": 0.5, "lp_status": "optimal",
+                     "samples": 1, "cover": "single tube", "route_clearance": 0.34, ...},
           "samples": [ {                               # Remark 2: initial tubes cover R_i
               "centers": [[...]] (L+1, n), "eps": [...] (L+1,),
               "vertex_inputs": [[[...]]] (L, p, m), "nominal_inputs": [[...]] (L, m),
@@ -25,7 +26,10 @@ File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/1"``)::
 Tube ``l`` of a sample is ``X_l = {x : Hz (x - centers[l]) <= eps[l]}`` with
 ``Z = {z : Hz z <= 1}``; its vertex ``s`` is ``centers[l] + eps[l] * Z_vertices[s]``
 and ``vertex_inputs[l, s]`` is the input ``u*_{s,l}`` of Problem 1 at that vertex.
-All samples of one transition share the same ``L``. Floats are written with
+All samples of one transition share the same ``L``. A missing transition has
+``exists`` false and ``reason`` one of ``"no route"``, ``"LP infeasible"``,
+``"D.1 fails"``, ``"D.2 fails"``; a missing self-loop has ``exists`` false and
+its reason. Floats are written with
 ``repr`` precision, so a save/load round trip is exact. Timings are not stored
 (they live on the in-memory objects only), so that the same scenario and seed
 give the same file byte for byte.

@@ -26,6 +26,14 @@ what (D.1) needs, frees the margins ``d_{l+1} >= 0`` and maximises
 vertex inputs that land deep inside the next tube. It also caps the tube sizes
 so that (D.2) keeps holding (see :func:`d2_caps`). Any solution of the second
 stage is a solution of Problem 1's constraints, so Theorem 1 applies unchanged.
+
+The weights are settings (``AbstractionSettings.tube_weight`` and
+``margin_weight``, both 1 by default). On the example (``ncs-ltl simulate --all``,
+uniform disturbance, k in [0, 800]) the margins matter: with
+``margin_weight = 0`` the plant sent 214 / 314 / 265 times for phi1 / phi2 /
+phi3, with 1 it sent 168 / 205 / 221, and a weight of 4 changed nothing more
+(171 / 206 / 222); the paper's objective alone gives tubes that shrink to
+about ``W`` after the start.
 """
 
 from __future__ import annotations

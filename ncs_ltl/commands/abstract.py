@@ -50,7 +50,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def format_table(ab: Abstraction) -> str:
-    """The transition table: pair, L, eps_0, D.1, D.2, time; missing transitions with their reason; totals."""
+    """The transition table: pair, L, eps_0, D.1, D.2, time; missing transitions with their reason; totals.
+
+    A pair's time is its own work (nominal QP, LPs, checks) plus the planning of
+    its route, which runs in a child process alongside the other pairs' work;
+    so the pairs' times add up to more than the whole build.
+    """
     rows = [("pair", "L", "eps_0", "D.1", "D.2", "time [s]", "note")]
 
     def yes(flag: object) -> str:
