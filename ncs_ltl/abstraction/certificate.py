@@ -127,13 +127,15 @@ def _vertices_from_h(H: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _facets_from_v(V: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Facets of the convex hull of V by enumerating hyperplanes through n points (brute force)."""
     q, n = V.shape
+    if n == 1:
+        return np.array([[1.0], [-1.0]]), np.array([V.max(), -V.min()])
     rows = []
     centre = V.mean(axis=0)
     for idx in itertools.combinations(range(q), n):
         P = V[list(idx)]
         D = P[1:] - P[0]
         _, sv, Vt = np.linalg.svd(D.reshape(n - 1, n), full_matrices=True)
-        if n > 1 and sv.size == n - 1 and sv[-1] < 1e-12:
+        if sv[-1] < 1e-12:  # the n points do not span a hyperplane
             continue
         normal = Vt[-1]
         off = normal @ P[0]
