@@ -180,8 +180,8 @@ def test_second_stage_grows_tubes_over_the_paper_objective(paper_scenario, paper
 
 def test_cli_abstract_prints_the_table_and_writes_the_file(tmp_path, paper_abstraction_path):
     out = tmp_path / "ab.json"
-    proc = subprocess.run([sys.executable, "-m", "ncs_ltl.cli", "abstract", "config/paper_example.yaml", "-o", str(out)],
-                          cwd=REPO, capture_output=True, text=True, timeout=300)
+    cmd = [sys.executable, "-m", "ncs_ltl.cli", "abstract", "config/paper_example.yaml", "-o", str(out)]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
     assert lines[0].split()[:6] == ["pair", "L", "eps_0", "D.1", "D.2", "time"]

@@ -266,8 +266,9 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
 
     raw = d["scenario"]
     digest = hashlib.sha256(json.dumps(raw, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
-    add("digest", digest == d["scenario_digest"], "stored scenario hashes to the stored digest"
-        if digest == d["scenario_digest"] else f"scenario hashes to {digest[:12]}, file says {d['scenario_digest'][:12]}")
+    same_digest = digest == d["scenario_digest"]
+    add("digest", same_digest, "stored scenario hashes to the stored digest" if same_digest
+        else f"scenario hashes to {digest[:12]}, file says {d['scenario_digest'][:12]}")
 
     A, B = _model(raw["dynamics"])
     A_f, B_f = np.asarray(d["model"]["A"], dtype=float), np.asarray(d["model"]["B"], dtype=float)
@@ -365,7 +366,8 @@ def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, region
         u = np.asarray(s["vertex_inputs"], dtype=float)
         p = Zv.shape[0]
         if c.shape != (L + 1, n) or eps.shape != (L + 1,) or u.shape != (L, p, m):
-            add(f"{tag} shapes", False, f"centers {c.shape}, eps {eps.shape}, vertex_inputs {u.shape} do not fit L = {L}")
+            add(f"{tag} shapes", False,
+                f"centers {c.shape}, eps {eps.shape}, vertex_inputs {u.shape} do not fit L = {L}")
             continue
         finite = bool(np.all(np.isfinite(c)) and np.all(np.isfinite(eps)) and np.all(np.isfinite(u)))
         add(f"{tag} numbers", finite and bool(np.all(eps >= 0)),

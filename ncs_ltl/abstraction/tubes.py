@@ -234,7 +234,7 @@ def tubes_meet(centers: FloatArray, eps: FloatArray, Z: Polytope, P: Polytope) -
 
 
 def check_d2(centers: FloatArray, eps: FloatArray, Z: Polytope, Ri: Polytope, Rj: Polytope) -> bool:
-    """(D.2): once a tube ``X_l'`` (``1 <= l' <= L-1``) meets ``R_j``, no ``X_l`` with ``l' <= l <= L-1`` meets ``R_i``."""
+    """(D.2): once a tube ``X_l'`` (``1 <= l' <= L-1``) meets ``R_j``, no later inner tube meets ``R_i``."""
     L = centers.shape[0] - 1
     if L < 2:
         return True
@@ -310,7 +310,7 @@ def cover_grids(R: Polytope, Z: Polytope, max_samples: int) -> list[tuple[int, .
 
 
 def cover_pieces(R: Polytope, shape: tuple[int, ...]) -> list[CoverPiece]:
-    """Split ``R`` by a grid of ``shape`` cells over its bounding box; each non-degenerate piece gets its Chebyshev centre.
+    """Split ``R`` by a grid of ``shape`` cells over its bounding box; each piece gets its Chebyshev centre.
 
     The pieces are convex and their union is ``R``, so initial tubes that each
     contain their piece together cover ``R`` (Remark 2), and each containment is
