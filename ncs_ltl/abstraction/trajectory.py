@@ -289,7 +289,7 @@ def segment_clear(a: FloatArray, b: FloatArray, H: FloatArray, bvec: FloatArray,
 def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: no cover - child
     n = job.start.size
     total_iterations = 0
-    budget = settings.planner_iterations if settings.planner == "rrtstar" else 20 * settings.planner_iterations
+    budget = 20 * settings.planner_iterations
     for c, (H, b, starts, Ho, bo) in zip(job.clearances, job.sets):
         space = ob.RealVectorStateSpace(n)
         bounds = ob.RealVectorBounds(n)
