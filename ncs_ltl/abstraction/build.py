@@ -3,7 +3,8 @@
 For every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Section IV-B):
 
 1. an OMPL route in ``X_ij`` from the Chebyshev centre of ``R_i`` to that of
-   ``R_j``, keeping the largest clearance the corridor allows
+   ``R_j`` that keeps a clearance of 80 % of the best corridor's bottleneck
+   (measured on a grid), so that tubes along it can be large
    (:mod:`~ncs_ltl.abstraction.trajectory`; all routes of a build are planned in
    one forked child process, see there);
 2. a dynamically feasible nominal trajectory along it (OSQP);
