@@ -81,6 +81,13 @@ def test_tube_pushed_into_an_obstacle_fails_clear(doc, tmp_path):
     assert "R2->R1 clear" in _failed(report)
 
 
+def test_inflated_margin_fails(doc, tmp_path):
+    s = _pair(doc, "R3", "R4")["samples"][0]
+    s["margins"][3] += 0.5
+    report = certify(_save(tmp_path, doc))
+    assert _failed(report) == {"R3->R4 margins"}
+
+
 def test_self_loop_input_changed_fails_invariance(doc, tmp_path):
     loop = next(s for s in doc["self_loops"] if s["region"] == "R1")
     loop["vertex_inputs"][0] = [-6.0, -6.0]

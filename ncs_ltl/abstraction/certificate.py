@@ -16,6 +16,8 @@ every claim of the file is checked:
   ``inputs_in_U`` (every vertex input), ``vertex_map`` (every tube vertex
   ``x_{l,s} = c_l + eps_l z_s`` maps with its input into the next tube shrunk by
   ``W``: ``Hz (A x_{l,s} + B u_{l,s} - c_{l+1}) <= eps_{l+1} - h_W(Hz)``),
+  ``margins`` (the stored second-stage margins ``d_{l+1} >= 0`` hold: the
+  images land ``d_{l+1}`` deeper still),
   ``inside_outer`` (every tube vertex), ``clear`` (every tube is separated from
   every obstacle and every other region), ``terminal`` (the last tube's vertices
   lie in ``R_j``), ``D1`` and ``D2``;
@@ -386,6 +388,14 @@ def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, region
         worst = float(slack.min())
         add(f"{tag} vertex_map", worst >= -TOL,
             f"every vertex maps into the next tube shrunk by W (worst slack {worst:.3g})")
+        # Stored landing margins d_{l+1} (second stage): the images land d deeper still.
+        d = np.asarray(s.get("margins", np.zeros(L)), dtype=float)
+        if d.shape == (L,) and np.all(np.isfinite(d)):
+            worst_d = float((slack - d[:, None, None]).min())
+            add(f"{tag} margins", worst_d >= -TOL and bool(np.all(d >= 0)),
+                f"images land at least the stored margins inside (worst slack {worst_d:.3g})")
+        else:
+            add(f"{tag} margins", False, f"margins have shape {d.shape}, expected ({L},), or are not finite")
         # Inside the outer polytope.
         worst_o = float((outer.b[None, None, :] - X @ outer.H.T).min())
         add(f"{tag} inside_outer", worst_o >= -TOL, f"every tube vertex in the outer set (worst slack {worst_o:.3g})")
