@@ -118,6 +118,17 @@ def test_three_dimensional_scenario_builds_and_certifies(tmp_path):
     assert c_loop.exists or c_loop.reason
 
 
+def test_general_polytopes_build_and_certify(tmp_path):
+    # Hexagonal Z, diamond U (as rows of the LP, not bounds), triangular W, polygonal sets.
+    sc = load_scenario(DATA / "scenario_polygons.yaml")
+    assert sc.U.box is None and sc.Z.box is None and sc.W.box is None
+    ab = build_abstraction(sc)
+    assert ab.Z_vertices.shape == (6, 2)
+    assert len(ab.transition_system().edges) == 9
+    report = certify(save_abstraction(ab, tmp_path / "polygons.json"))
+    assert report.ok, report.format()
+
+
 def test_remark2_cover_when_one_tube_cannot_contain_the_region(tmp_path):
     sc = load_scenario(DATA / "scenario_cover.yaml")
     ab = build_abstraction(sc)
