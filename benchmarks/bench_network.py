@@ -69,7 +69,7 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--steps", type=int, default=800)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--domain", type=int, default=120)
+    ap.add_argument("--domain", type=int, default=None, help="ROS domain id (default: a free one)")
     ap.add_argument("--abstraction", type=Path, default=None)
     args = ap.parse_args()
 
@@ -88,9 +88,12 @@ def main() -> int:
         sim = simulate(scenario, ab, p, args.steps, "uniform", args.seed)
         t_sim = time.perf_counter() - t
 
+        from ncs_ltl.ros.common import free_domain_id
+
+        domain = args.domain if args.domain is not None else free_domain_id()
         totals, walls, rtts, tx = [], [], [], []
         for i in range(args.runs):
-            total, c = networked_run(path, tmpd / f"bag{i}", args.steps, args.seed, args.domain)
+            total, c = networked_run(path, tmpd / f"bag{i}", args.steps, args.seed, domain)
             run = load_run(tmpd / f"bag{i}")
             if run.comm_steps.tolist() != sim.comm_steps.tolist():
                 raise SystemExit(f"run {i}: the networked transmissions differ from the offline run")

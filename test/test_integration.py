@@ -26,6 +26,7 @@ from ncs_ltl import cli  # noqa: E402
 from ncs_ltl.planning import plan  # noqa: E402
 from ncs_ltl.ros import messages as M  # noqa: E402
 from ncs_ltl.ros.bag import load_run, read_bag  # noqa: E402
+from ncs_ltl.ros.common import free_domain_id  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, simulate, verify_run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -80,13 +81,10 @@ class Graph:
 
 
 @pytest.fixture()
-def graph(request, tmp_path, monkeypatch):
+def graph(tmp_path, monkeypatch):
+    """A domain of its own: one no participant on this host uses (other test runs may share the machine)."""
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")  # the test process's own nodes, too
-    domains = {"test_networked_run_equals_offline_and_replays_the_same": 211,
-               "test_faults_are_rejected_counted_and_the_run_completes": 212,
-               "test_recorder_killed_mid_run_leaves_a_readable_bag": 213,
-               "test_ctrl_c_stops_the_nodes_cleanly": 214}
-    g = Graph(domains[request.node.name], tmp_path)
+    g = Graph(free_domain_id(), tmp_path)
     yield g
     g.close()
 

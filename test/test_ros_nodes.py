@@ -32,7 +32,7 @@ from ncs_ltl.geometry import Polytope  # noqa: E402
 from ncs_ltl.planning import plan  # noqa: E402
 from ncs_ltl.ros import messages as M  # noqa: E402
 from ncs_ltl.ros.bag import BagWriter, load_run, read_bag  # noqa: E402
-from ncs_ltl.ros.common import Announcer, NodeParameterError  # noqa: E402
+from ncs_ltl.ros.common import Announcer, NodeParameterError, free_domain_id  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, Plant, make_disturbance, simulate  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -113,14 +113,12 @@ def test_state_validation():
 
 
 # ---------------------------------------------------------------- one process, private context
-_DOMAIN = iter(range(170, 200))
-
-
 @pytest.fixture()
 def ctx(monkeypatch):
+    """A private Context on a domain no participant on this host uses, with localhost discovery."""
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     context = Context()
-    rclpy.init(context=context, domain_id=next(_DOMAIN))
+    rclpy.init(context=context, domain_id=free_domain_id())
     executor = SingleThreadedExecutor(context=context)
     nodes = []
     yield context, executor, nodes
@@ -399,7 +397,8 @@ def test_bad_parameters_are_one_line_errors(ctx, tmp_path, paper_abstraction_pat
 
 
 def test_node_main_prints_one_line_and_exits_2(tmp_path, paper_abstraction_path):
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "ROS_DOMAIN_ID": "201", "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "ROS_DOMAIN_ID": str(free_domain_id()),
+           "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
     out = subprocess.run([sys.executable, "-m", "ncs_ltl.ros.controller_node", "--ros-args", "-p",
                           f"abstraction:={paper_abstraction_path}", "-p", "formula:=F p9"],
                          capture_output=True, text=True, env=env, cwd=tmp_path, timeout=120)
