@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import math
-import os
-import socket
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Sequence
 
 import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -19,6 +17,7 @@ from rclpy.task import Future
 from ..config import Scenario, load_scenario, scenario_from_dict
 from ..errors import NcsLtlError, ScenarioError
 from . import messages as M
+from .network import domain_in_use, free_domain_id  # noqa: F401  (re-exported: tests and benchmarks use them)
 
 
 class NodeParameterError(NcsLtlError, ValueError):
@@ -156,35 +155,3 @@ def finish(node: Node, future: Future, status: int, publishers: Sequence[Any] = 
             pass
     if not future.done():
         future.set_result(status)
-
-
-def domain_in_use(domain: int, participants: int = 4) -> bool:
-    """Whether a DDS participant of ``domain`` runs on this host.
-
-    RTPS gives participant ``p`` of domain ``d`` the metatraffic unicast port
-    ``7400 + 250 d + 10 + 2 p``; one of the first ``participants`` being taken
-    means the domain is busy.
-    """
-    for p in range(participants):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-            try:
-                sock.bind(("", 7410 + 250 * domain + 2 * p))
-            except OSError:
-                return True
-    return False
-
-
-def free_domain_id(candidates: Iterable[int] = range(100, 230)) -> int:
-    """A ROS domain id that no participant on this host uses (for tests and benchmarks run side by side).
-
-    The search starts at an offset given by the process id, so that runs started
-    together tend to pick different domains.
-    """
-    ids = list(candidates)
-    if not ids:
-        raise NcsLtlError("no candidate ROS domain ids")
-    start = os.getpid() % len(ids)
-    for d in ids[start:] + ids[:start]:
-        if not domain_in_use(d):
-            return d
-    raise NcsLtlError(f"every ROS domain id in {ids[0]}..{ids[-1]} is in use on this host")
