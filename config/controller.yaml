@@ -13,3 +13,9 @@ controller:
     horizon: 0
     # exit when the plant announces the end of the run
     exit_on_done: true
+    # accept a first state at any step (a controller restarted mid-run), not only k = 0
+    resume: false
+    # fault injection: fraction of received states discarded as if lost
+    drop_states: 0.0
+    # seed of the drop_states draws
+    drop_seed: 0

@@ -22,3 +22,11 @@ plant:
     wait_for_recorder: true
     # seconds to wait for the controller (and recorder) before giving up
     match_timeout: 60.0
+    # consecutive transmissions without an accepted packet before the plant gives up
+    max_resends: 50
+    # a packet late at its step: wait, hold (the last input; real time) or auto (wait in lockstep, hold when time_scale > 0)
+    late_packet: "auto"
+    # fault injection: fraction of received packets discarded as if lost
+    drop_packets: 0.0
+    # seed of the drop_packets draws
+    drop_seed: 0

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import os
 import signal
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -26,58 +24,26 @@ from ncs_ltl import cli  # noqa: E402
 from ncs_ltl.planning import plan  # noqa: E402
 from ncs_ltl.ros import messages as M  # noqa: E402
 from ncs_ltl.ros.bag import load_run, read_bag  # noqa: E402
-from ncs_ltl.ros.common import free_domain_id  # noqa: E402
+from ncs_ltl.ros.network import NetworkError, NodeGraph, free_domain_id, run_network  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, simulate, verify_run  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 P_NS = 50_000_000
 
 
-class Graph:
-    """Node processes on one ROS domain; :meth:`close` always leaves none running."""
-
-    def __init__(self, domain: int, logdir: Path):
-        self.env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-                    "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH")) if p)}
-        self.domain = domain
-        self.logdir = logdir
-        self.procs: dict[str, subprocess.Popen] = {}
-
-    def start(self, name: str, module: str, *args: str, **params) -> subprocess.Popen:
-        cmd = [sys.executable, "-m", f"ncs_ltl.ros.{module}", *args, "--ros-args"]
-        for key, value in params.items():
-            value = str(value).lower() if isinstance(value, bool) else value
-            cmd += ["-p", f"{key}:={value}"]
-        log = open(self.logdir / f"{name}.log", "w")
-        self.procs[name] = subprocess.Popen(cmd, env=self.env, cwd=self.logdir, stdout=log, stderr=subprocess.STDOUT)
-        log.close()
-        return self.procs[name]
-
-    def log(self, name: str) -> str:
-        return (self.logdir / f"{name}.log").read_text()[-3000:]
+class Graph(NodeGraph):
+    """The launcher's :class:`~ncs_ltl.ros.network.NodeGraph` with the test's assertions on exit codes."""
 
     def wait(self, name: str, timeout: float = 240.0) -> int:
         try:
-            return self.procs[name].wait(timeout=timeout)
-        except subprocess.TimeoutExpired:
-            raise AssertionError(f"{name} did not finish; its log:\n{self.log(name)}") from None
+            return super().wait(name, timeout)
+        except NetworkError as exc:
+            raise AssertionError(f"{exc}; its log:\n{self.log(name)}") from None
 
     def expect_ok(self, *names: str) -> None:
         for name in names:
             rc = self.wait(name)
             assert rc == 0, f"{name} exited with {rc}; its log:\n{self.log(name)}"
-
-    def close(self) -> None:
-        for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
-        deadline = time.monotonic() + 10
-        for p in self.procs.values():
-            try:
-                p.wait(timeout=max(0.1, deadline - time.monotonic()))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
 
 
 @pytest.fixture()
@@ -98,11 +64,11 @@ def test_networked_run_equals_offline_and_replays_the_same(graph, tmp_path, pape
                                                            paper_abstraction_path, phi1_plan):
     steps, seed = 800, 0
     bag = tmp_path / "run_bag"
-    graph.start("recorder", "recorder_node", bag=bag)
-    graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
-    graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=steps, seed=seed,
-                disturbance="uniform", time_scale=0.0, packet_timeout=20.0)
-    graph.expect_ok("plant", "controller", "recorder")
+    net = run_network(paper_abstraction_path, "phi1", bag=bag, steps=steps, seed=seed, disturbance="uniform",
+                      time_scale=0.0, domain_id=graph.domain_id, logdir=tmp_path / "logs",
+                      extra_params={"plant": {"packet_timeout": 20.0}})
+    assert net.ok and net.exit_codes == {"recorder": 0, "controller": 0, "plant": 0}
+    assert net.bag == bag.resolve() and all(p.is_file() for p in net.logs.values())
 
     sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
     run = load_run(bag)
@@ -133,8 +99,8 @@ def test_networked_run_equals_offline_and_replays_the_same(graph, tmp_path, pape
 
     # Replay the bag and record it again: the same traffic.
     bag2 = tmp_path / "replayed_bag"
-    graph.start("recorder2", "recorder_node", bag=bag2)
-    graph.start("replay", "replay_node", str(bag), "--rate", "2", wait_for_subscribers=1)
+    graph.start("recorder2", "recorder", bag=bag2)
+    graph.start("replay", "replay", str(bag), "--rate", "2", wait_for_subscribers=1)
     graph.expect_ok("replay", "recorder2")
     again = load_run(bag2)
     for topic in (M.TOPIC_STATE, M.TOPIC_PACKET, M.TOPIC_GROUND_TRUTH):
@@ -278,11 +244,11 @@ class Injector:
 def test_faults_are_rejected_counted_and_the_run_completes(graph, tmp_path, paper_scenario, paper_abstraction,
                                                            paper_abstraction_path, phi1_plan):
     steps, seed, n_faults = 200, 3, 12
-    injector = Injector(graph.domain, n_faults)
+    injector = Injector(graph.domain_id, n_faults)
     try:
-        graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
-        graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=steps, seed=seed,
-                    time_scale=0.2, packet_timeout=20.0)
+        graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
+        graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=seed,
+                    time_scale=0.2, packet_timeout=20.0, late_packet="wait")
         graph.expect_ok("plant", "controller")
         end = time.monotonic() + 30
         while (len(injector.truth) < steps + 1 or len(injector.done) < 2) and time.monotonic() < end:
@@ -314,10 +280,10 @@ def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_sc
                                                        paper_abstraction_path, phi1_plan):
     steps, seed = 400, 1
     bag = tmp_path / "killed_bag"
-    rec = graph.start("recorder", "recorder_node", bag=bag, flush_period=0.1)
-    graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
-    graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=steps, seed=seed,
-                time_scale=0.15, packet_timeout=20.0)
+    rec = graph.start("recorder", "recorder", bag=bag, flush_period=0.1)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=seed,
+                time_scale=0.15, packet_timeout=20.0, late_packet="wait")
     mcap = bag / "killed_bag_0.mcap"
     end = time.monotonic() + 120
     while time.monotonic() < end and not (mcap.is_file() and read_bag(mcap).count(M.TOPIC_GROUND_TRUTH) >= 40):
@@ -341,9 +307,9 @@ def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_sc
 def test_ctrl_c_stops_the_nodes_cleanly(graph, tmp_path, paper_abstraction_path):
     """SIGINT before the run is over: every node exits with 130 and no traceback; the bag is finished."""
     bag = tmp_path / "interrupted"
-    graph.start("recorder", "recorder_node", bag=bag)
-    graph.start("controller", "controller_node", abstraction=paper_abstraction_path, formula="phi1")
-    graph.start("plant", "plant_node", abstraction=paper_abstraction_path, steps=100000, time_scale=0.05)
+    graph.start("recorder", "recorder", bag=bag)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=100000, time_scale=0.05)
     end = time.monotonic() + 120
     while time.monotonic() < end and "starting at k = 0" not in graph.log("plant"):
         time.sleep(0.05)

@@ -103,7 +103,9 @@ def test_state_validation():
     assert M.check_state(st(5, 4), after, P_NS).reason == "duplicate"
     assert M.check_state(st(9, 3), after, P_NS).reason == "seq_back"
     assert M.check_state(st(4, 6), after, P_NS).reason == "stale"
-    assert M.check_state(st(7, 6), after, P_NS).reason == "future"
+    assert isinstance(M.check_state(st(7, 6), after, P_NS), M.StateMsg)        # early: resync after a late packet
+    assert isinstance(M.check_state(st(3, 0), M.StateExpectation(None, None, None, n, resume=True), P_NS),
+                      M.StateMsg)                                              # a restarted controller
     assert M.check_state(st(12, 6), after, P_NS).reason == "future"
     assert M.check_state(st(9, 5, (1.0, 2.0, 3.0)), after, P_NS).reason == "malformed"
     assert M.check_state(st(9, 5, (np.nan, 2.0)), after, P_NS).reason == "nonfinite"
@@ -333,7 +335,8 @@ def test_recorder_node_records_everything_announced(ctx, tmp_path, paper_abstrac
     assert b.metadata["ncs_ltl.recording"]["complete"] == "true"
     run = load_run(bag)
     np.testing.assert_array_equal(run.trajectory()[0], X)
-    assert all(n != "recorder" for n, _, _ in run.infos)              # its own announcements are not the run's
+    own = [(e, v) for n, e, v in run.infos if n == "recorder"]         # its own announcements are stored too
+    assert own and own[-1] == ("ready", {"matched": True, "bag": str(bag)})
 
 
 def test_replay_node_republishes_in_order_never_early(ctx, tmp_path):

@@ -9,6 +9,14 @@ the reason and counted; they are never answered. It announces itself on
 ``/ncs/run_info`` (with the number of packet subscribers it has matched, which
 the plant waits for) and exits when the plant announces the end of the run.
 
+The controller is stateless in what it answers (a packet is a pure function
+of ``(k, x_k)``), so a controller restarted mid-run with ``resume: true``
+answers the plant's next resend exactly as the crashed one would have; its
+packets carry the sequence number of the state they answer, so the plant's
+``seq_back`` check passes across the restart. ``drop_states`` is fault
+injection: a seeded fraction of the states received is discarded as if lost on
+the link (the plant's timeout and resend recover).
+
 Run with ``ros2 run ncs_ltl controller --ros-args --params-file config/controller.yaml``,
 ``ncs-ltl-controller --ros-args ...`` or ``python -m ncs_ltl.ros.controller_node --ros-args ...``.
 """
@@ -17,10 +25,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import sys
+import time
 from pathlib import Path
 from typing import Any, Sequence
 
+import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
 
@@ -37,6 +48,9 @@ PARAMS = (
     Param("plan", "", "plan file (JSON with prefix and cycle, as 'ncs-ltl plan --json' prints); '' = plan the formula"),
     Param("horizon", 0, "prediction horizon H (0 = the scenario's; 1 = periodic)", minimum=0),
     Param("exit_on_done", True, "exit when the plant announces the end of the run"),
+    Param("resume", False, "accept a first state at any step (a controller restarted mid-run), not only k = 0"),
+    Param("drop_states", 0.0, "fault injection: fraction of received states discarded as if lost", minimum=0),
+    Param("drop_seed", 0, "seed of the drop_states draws", minimum=0),
 )
 
 
@@ -88,6 +102,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__("controller", **kwargs)
         self.done = Future()
+        self._t_created_ns = time.time_ns()
         p = declare(self, PARAMS)
         self.params = p
         path = file_param(p["abstraction"], "abstraction")
@@ -117,9 +132,12 @@ class ControllerNode(Node):
         self.last_seq: int | None = None
         self.next_comm_step: int | None = None
         self.last_packet: Any = None
-        self.packet_seq = 0
+        if p["drop_states"] >= 1.0:
+            raise NodeParameterError(f"parameter 'drop_states': must be below 1, got {p['drop_states']!r}")
+        self._drop_rng = np.random.default_rng(p["drop_seed"])
         self.counters: dict[str, Any] = {"states_received": 0, "states_accepted": 0, "resends_answered": 0,
-                                         "packets_sent": 0, "outside_tube": 0, "rejected": M.counters_template()}
+                                         "packets_sent": 0, "outside_tube": 0, "dropped": 0,
+                                         "rejected": M.counters_template()}
 
         self.packet_pub = self.create_publisher(M.message_class(M.TYPE_PACKET), M.TOPIC_PACKET,
                                                 M.qos_profile(M.TOPIC_PACKET))
@@ -141,6 +159,7 @@ class ControllerNode(Node):
             "abstraction_sha256": self.abstraction_sha256, "formula": self.formula,
             "plan": {"prefix": list(self.prefix), "cycle": list(self.cycle)}, "horizon": self.horizon,
             "period_ns": self.period_ns, "packet_subscribers": self._matched,
+            "instance": f"{os.getpid()}@{self._t_created_ns}", "resume": self.params["resume"],
         }
 
     def _announce_matches(self) -> None:
@@ -154,9 +173,12 @@ class ControllerNode(Node):
     # ------------------------------------------------------------ callbacks
     def on_state(self, msg: Any) -> None:
         """One state in, at most one packet out (the pure controller behind a check)."""
+        if self.params["drop_states"] and self._drop_rng.random() < self.params["drop_states"]:
+            self.counters["dropped"] += 1  # fault injection: lost on the link, never seen
+            return
         self.counters["states_received"] += 1
         verdict = M.check_state(msg, M.StateExpectation(self.last_k, self.last_seq, self.next_comm_step,
-                                                        self.controller.n), self.period_ns)
+                                                        self.controller.n, self.params["resume"]), self.period_ns)
         if isinstance(verdict, M.Rejection):
             self.counters["rejected"][verdict.reason] += 1
             self.get_logger().warning(f"state rejected: {verdict}")
@@ -170,8 +192,8 @@ class ControllerNode(Node):
         self.counters["outside_tube"] += int(pkt.status != "ok" and not resend)
         if pkt.status != "ok" and not resend:
             self.get_logger().warning(f"step {verdict.k}: {pkt.reason}")
-        self.packet_pub.publish(M.packet_to_msg(verdict.k, self.packet_seq, pkt.inputs, self.period_ns))
-        self.packet_seq += 1
+        # The packet's sequence number is its state's: increasing, and continued by a restarted controller.
+        self.packet_pub.publish(M.packet_to_msg(verdict.k, verdict.seq, pkt.inputs, self.period_ns))
         self.counters["packets_sent"] += 1
 
     def on_info(self, msg: Any) -> None:

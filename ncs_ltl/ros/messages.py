@@ -6,8 +6,11 @@ Every message carries the time step ``k`` it belongs to and a sequence number:
 - ``header.stamp`` is the plant's simulated time ``t_k = k h`` of step ``k``
   (``h`` = the scenario's sampling period, 1 s for a discrete model without
   one), so ``k = stamp / h`` exactly; a stamp off that grid is malformed.
-- ``header.frame_id`` is ``"seq=<n>"``, the publisher's sequence number on that
-  topic (ROS 2 dropped ``Header.seq``; counting starts at 0 and never goes back).
+- ``header.frame_id`` is ``"seq=<n>"``, a sequence number that starts at 0 and
+  never goes back (ROS 2 dropped ``Header.seq``): the plant counts its state and
+  ground-truth messages; a packet carries the sequence number of the state it
+  answers, so that a restarted controller (which knows no counter) still numbers
+  its packets after the old one's.
 
 Topics (all RELIABLE, KEEP_LAST with the depth given; the state, packet and
 ground-truth topics are VOLATILE, ``/ncs/run_info`` is TRANSIENT_LOCAL so that a
@@ -436,15 +439,18 @@ class StateExpectation:
     last_seq: int | None
     next_comm_step: int | None
     n: int
+    resume: bool = False
 
 
 def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg | Rejection:
     """Decode and validate a state at the controller.
 
-    Accepted: the first state at ``k = 0``; the state at the requested
-    ``next_comm_step``; and a resend of the last state (same ``k``, a newer
-    sequence number: the plant did not get or rejected the packet), which is
-    answered again with the same packet.
+    Accepted: the first state at ``k = 0`` (at any step when ``resume``: a
+    controller restarted mid-run); the state at the requested
+    ``next_comm_step``, or one before it (an early transmission: the plant
+    resynchronising after a packet came too late in real time); and a resend
+    of the last state (same ``k``, a newer sequence number: the plant did not
+    get or rejected the packet), which is answered again with the same packet.
     """
     try:
         st = state_from_msg(msg, period_ns, expect.n)
@@ -455,12 +461,12 @@ def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg 
             return Rejection("duplicate", f"state of step {st.k} with sequence number {st.seq} seen twice")
         return Rejection("seq_back", f"sequence number {st.seq} after {expect.last_seq}")
     if expect.last_k is None:
-        if st.k != 0:
+        if st.k != 0 and not expect.resume:
             return Rejection("future", f"first state is for step {st.k}, expected 0")
         return st
     if st.k < expect.last_k:
         return Rejection("stale", f"state of step {st.k}, the last answered was {expect.last_k}")
-    if st.k == expect.last_k or st.k == expect.next_comm_step:
+    if st.k == expect.last_k or expect.next_comm_step is None or st.k <= expect.next_comm_step:
         return st
     return Rejection("future", f"state of step {st.k}, the controller asked for {expect.next_comm_step}")
 

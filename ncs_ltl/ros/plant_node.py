@@ -17,9 +17,28 @@ the same transmissions). The protocol, in :class:`PlantProtocol`:
   is only counted;
 - publish the true state and applied input every step on ``/ncs/ground_truth``
   (not a transmission), so that the bag alone can be checked;
-- ``time_scale`` 0: lockstep, as fast as the exchange allows; ``s > 0``: one
-  step every ``s * step_period`` seconds of wall time (1.0 = real time); in
-  both, no step runs without its input;
+- ``time_scale`` 0: lockstep, as fast as the exchange allows, and no step runs
+  without its input; ``s > 0``: one step every ``s * step_period`` seconds of
+  wall time (1.0 = real time);
+- a late packet (``late_packet``). In lockstep the plant waits: the simulated
+  plant can, and waiting keeps the guarantee (the trajectory does not depend on
+  how long the exchange took). A physical plant in real time cannot wait, so
+  with ``time_scale > 0`` (``late_packet: auto`` or ``hold``) a step whose
+  packet has not arrived when the step is due runs with the last applied
+  input held (the zero-order hold an actuator keeps when no new command comes;
+  it lies in ``U``), and the plant then sends its new state at once (an early
+  transmission, which the controller answers) and drops the late packet as
+  stale. Such a step is outside Algorithm 1, so the tube guarantee is no longer
+  certified: the plant says so in its log at the first such step, counts them
+  (``late_steps``) and announces ``certified: false`` with ``done``; the report
+  flags the run. ``late_packet: wait`` makes a paced run wait like lockstep
+  (a paced *simulation*, not a physical plant);
+- ``max_resends``: after that many consecutive transmissions without an
+  accepted packet (resends after timeouts or rejections, sends after late
+  steps) the plant gives up: one line ``plant: error: ...``, a ``failed``
+  announcement with its counters (so the recorder closes the bag), exit status 3;
+- ``drop_packets`` is fault injection: a seeded fraction of the packets received
+  is discarded as if lost on the link;
 - after step ``steps``: announce ``done`` on ``/ncs/run_info`` with its
   counters (states sent, resends, timeouts, rejections per reason, and the
   round trip from each state's publication to its packet's acceptance) and exit.
@@ -59,7 +78,16 @@ PARAMS = (
     Param("packet_timeout", 2.0, "seconds without a valid packet before the state is sent again", minimum=1e-3),
     Param("wait_for_recorder", True, "wait until a recorder has matched every topic before k = 0"),
     Param("match_timeout", 60.0, "seconds to wait for the controller (and recorder) before giving up", minimum=0.1),
+    Param("max_resends", 50, "consecutive transmissions without an accepted packet before the plant gives up",
+          minimum=1),
+    Param("late_packet", "auto", "a packet late at its step: wait, hold (the last input; real time) or auto "
+          "(wait in lockstep, hold when time_scale > 0)"),
+    Param("drop_packets", 0.0, "fault injection: fraction of received packets discarded as if lost", minimum=0),
+    Param("drop_seed", 0, "seed of the drop_packets draws", minimum=0),
 )
+
+#: Exit status of a plant that gave up after max_resends.
+EXIT_GAVE_UP = 3
 
 
 class PlantProtocol:
@@ -94,9 +122,13 @@ class PlantProtocol:
         self.state_seq = 0
         self.gt_seq = 0
         self.sent_steps: list[int] = []
+        self.unanswered = 0  # state messages sent since the last accepted packet
+        self.last_input: np.ndarray | None = None
+        self.first_late_k: int | None = None
         self.counters: dict[str, Any] = {
             "states_sent": 0, "resends": 0, "timeouts": 0, "ground_truth_sent": 0,
-            "packets_received": 0, "packets_accepted": 0, "rejected": M.counters_template(),
+            "packets_received": 0, "packets_accepted": 0, "dropped": 0, "late_steps": 0,
+            "max_unanswered": 0, "rejected": M.counters_template(),
         }
 
     # ------------------------------------------------------------ queries
@@ -124,6 +156,8 @@ class PlantProtocol:
         self.state_seq += 1
         self.counters["states_sent"] += 1
         self.counters["resends"] += int(resend)
+        self.unanswered += 1
+        self.counters["max_unanswered"] = max(self.counters["max_unanswered"], self.unanswered)
         self.sent_steps.append(k)
         return msg
 
@@ -139,6 +173,7 @@ class PlantProtocol:
         self.pending = deque(verdict.inputs)
         self.next_comm_step = verdict.next_comm_step
         self.waiting_k = None
+        self.unanswered = 0
         self.last_k, self.last_seq = verdict.k, verdict.seq
         return verdict
 
@@ -148,12 +183,40 @@ class PlantProtocol:
 
     def step(self) -> Any:
         """Apply the next pending input; returns the ground-truth message of the step taken."""
-        u = self.pending.popleft()
+        return self._apply(self.pending.popleft())
+
+    def _apply(self, u: np.ndarray) -> Any:
         msg = M.state_to_msg(self.plant.k, self.gt_seq, self.plant.x, self.period_ns, u)
         self.plant.step(u)
+        self.last_input = u
         self.gt_seq += 1
         self.counters["ground_truth_sent"] += 1
         return msg
+
+    def can_step_late(self) -> bool:
+        """Real time: the packet for ``waiting_k`` is overdue and the run has begun (an input was applied)."""
+        return self.waiting_k is not None and self.last_input is not None and self.plant.k < self.steps
+
+    def late_step(self) -> Any:
+        """Run the due step without its packet: hold the last applied input, then send the new state at once.
+
+        Outside Algorithm 1 (the guarantee is not certified from here); the
+        packet for the old step is rejected as stale when it comes.
+        """
+        assert self.last_input is not None
+        if self.first_late_k is None:
+            self.first_late_k = self.plant.k
+        self.counters["late_steps"] += 1
+        self.pending.clear()
+        self.waiting_k = None
+        msg = self._apply(self.last_input)
+        self.next_comm_step = self.plant.k
+        return msg
+
+    @property
+    def certified(self) -> bool:
+        """Every step ran with the controller's input (no late step)."""
+        return self.counters["late_steps"] == 0
 
     def final_message(self) -> Any:
         """Ground truth of the last step (no input applied there)."""
@@ -191,6 +254,14 @@ class PlantNode(Node):
         self.period_ns = M.step_period_ns(self.scenario.model.period)
         period_s = p["step_period"] or self.scenario.model.period or 1.0
         self.step_interval = p["time_scale"] * period_s
+        if p["late_packet"] not in ("auto", "wait", "hold"):
+            raise NodeParameterError(f"parameter 'late_packet': {p['late_packet']!r} is not one of auto, wait, hold")
+        if p["late_packet"] == "hold" and self.step_interval == 0:
+            raise NodeParameterError("parameter 'late_packet': hold needs time_scale > 0 (lockstep always waits)")
+        self.hold_when_late = self.step_interval > 0 and p["late_packet"] in ("auto", "hold")
+        if p["drop_packets"] >= 1.0:
+            raise NodeParameterError(f"parameter 'drop_packets': must be below 1, got {p['drop_packets']!r}")
+        self._drop_rng = np.random.default_rng(p["drop_seed"])
         self.protocol: PlantProtocol | None = None
 
         JointState = M.message_class(M.TYPE_STATE)
@@ -286,12 +357,18 @@ class PlantNode(Node):
         return {"scenario_digest": self.scenario.digest, "steps": p["steps"], "seed": p["seed"],
                 "disturbance": p["disturbance"], "period_ns": self.period_ns, "time_scale": p["time_scale"],
                 "step_interval_s": self.step_interval, "x0": self.scenario.x0.tolist(),
-                "n": self.scenario.n, "m": self.scenario.m}
+                "n": self.scenario.n, "m": self.scenario.m, "late_packet": "hold" if self.hold_when_late else "wait",
+                "max_resends": p["max_resends"], "drop_packets": p["drop_packets"]}
 
     # ------------------------------------------------------------ the run
     def _send_state(self, resend: bool = False) -> None:
-        assert self.protocol is not None
-        self.state_pub.publish(self.protocol.state_message(resend))
+        proto = self.protocol
+        assert proto is not None
+        if proto.unanswered > self.params["max_resends"]:
+            self._give_up(f"no packet accepted for {proto.unanswered} consecutive transmissions (max_resends "
+                          f"{self.params['max_resends']}) at k = {proto.k}: is the controller running?")
+            return
+        self.state_pub.publish(proto.state_message(resend))
         self._sent_at = time.monotonic()
 
     def _advance(self) -> None:
@@ -315,11 +392,20 @@ class PlantNode(Node):
             return
         if proto.can_step():
             self.gt_pub.publish(proto.step())
+        elif self.hold_when_late and proto.can_step_late():
+            if proto.first_late_k is None:
+                self.get_logger().warning(
+                    f"packet for step {proto.waiting_k} late: the step runs with the last input held; "
+                    f"the tube guarantee is NOT certified from k = {proto.k} on")
+            self.gt_pub.publish(proto.late_step())
         self._advance()
 
     def on_packet(self, msg: Any) -> None:
         proto = self.protocol
         if proto is None or self.done.done():
+            return
+        if self.params["drop_packets"] and self._drop_rng.random() < self.params["drop_packets"]:
+            proto.counters["dropped"] += 1  # fault injection: lost on the link, never seen
             return
         verdict = proto.on_packet(msg)
         if not isinstance(verdict, M.Rejection):
@@ -351,17 +437,41 @@ class PlantNode(Node):
             if timer is not None:
                 timer.cancel()
         self.gt_pub.publish(proto.final_message())
-        wall = time.monotonic() - self._t_start
-        transmissions = len(set(proto.sent_steps))
-        rtt = np.array(self.round_trips) * 1e3
-        counters = {**proto.counters, "transmissions": transmissions, "wall_time_s": wall,
-                    "round_trip_ms": {"n": int(rtt.size), "median": float(np.median(rtt)) if rtt.size else None,
-                                      "p99": float(np.percentile(rtt, 99)) if rtt.size else None,
-                                      "max": float(rtt.max()) if rtt.size else None}}
-        self.announcer.announce("done", {**self.describe(), "counters": counters}, k=proto.k)
-        self.get_logger().info(f"run over at k = {proto.k}: {transmissions} transmissions "
-                               f"({proto.counters['resends']} resends), {wall:.2f} s")
+        counters = self._final_counters()
+        self.announcer.announce("done", {**self.describe(), "counters": counters, "certified": proto.certified,
+                                         "first_late_step": proto.first_late_k}, k=proto.k)
+        self.get_logger().info(f"run over at k = {proto.k}: {counters['transmissions']} transmissions "
+                               f"({proto.counters['resends']} resends), {counters['wall_time_s']:.2f} s")
+        if not proto.certified:
+            self.get_logger().warning(f"{proto.counters['late_steps']} steps ran without their packet (first at "
+                                      f"k = {proto.first_late_k}): the tube guarantee is not certified for this run")
         finish(self, self.done, 0, [self.gt_pub, self.announcer.publisher])
+
+    def _final_counters(self) -> dict[str, Any]:
+        proto = self.protocol
+        assert proto is not None
+        rtt = np.array(self.round_trips) * 1e3
+        return {**proto.counters, "transmissions": len(set(proto.sent_steps)),
+                "wall_time_s": time.monotonic() - self._t_start,
+                "round_trip_ms": {"n": int(rtt.size), "median": float(np.median(rtt)) if rtt.size else None,
+                                  "p99": float(np.percentile(rtt, 99)) if rtt.size else None,
+                                  "max": float(rtt.max()) if rtt.size else None}}
+
+    def _give_up(self, reason: str) -> None:
+        """The bounded resends are used up: record where the run stopped, announce ``failed``, exit 3."""
+        proto = self.protocol
+        assert proto is not None
+        if self.done.done():
+            return
+        for timer in (self._timeout_timer, self._step_timer):
+            if timer is not None:
+                timer.cancel()
+        proto.waiting_k = None
+        self.gt_pub.publish(proto.final_message())  # the ground truth ends at the step the plant stopped at
+        self.announcer.announce("failed", {**self.describe(), "counters": self._final_counters(), "reason": reason,
+                                           "certified": False, "first_late_step": proto.first_late_k}, k=proto.k)
+        print(f"plant: error: {reason}", file=sys.stderr, flush=True)
+        finish(self, self.done, EXIT_GAVE_UP, [self.gt_pub, self.announcer.publisher])
 
 
 def main(args: Sequence[str] | None = None) -> int:

@@ -11,9 +11,14 @@ recorded.
 
 It announces ``ready`` on ``/ncs/run_info`` once it sees a publisher on the
 state, packet and ground-truth topics (the plant waits for that before
-``k = 0``), and stops when the plant has announced the end of the run and
-every message the nodes said they sent is in the bag (or after
-``done_timeout`` seconds, then reporting what is missing).
+``k = 0``); its own announcements go into the bag like everyone's (they say
+when the recording was matched). It stops when the plant has announced the end
+of the run (``done``, or ``failed`` when it gave up on a controller that is
+gone) and every message the nodes said they sent is in the bag (or after
+``done_timeout`` seconds, then reporting what is missing). A controller
+restarted mid-run announces under a new ``instance``; only the last one's
+packet count is known, so with several instances the bag must hold at least
+that many packets (and the metadata says how many instances there were).
 
 Run with ``ros2 run ncs_ltl recorder --ros-args -p bag:=out/run_bag``,
 ``ncs-ltl-recorder --ros-args ...`` or ``python -m ncs_ltl.ros.recorder_node --ros-args ...``.
@@ -75,6 +80,8 @@ class RecorderNode(Node):
         if p["abstraction"]:
             self._attach(Path(p["abstraction"]), None)
         self.done_info: dict[str, dict[str, Any]] = {}
+        self.controller_instances: set[str] = set()
+        self.plant_failed = False
         self._done_at: float | None = None
         self._ready = False
         self.create_timer(0.02, self._check)
@@ -83,8 +90,8 @@ class RecorderNode(Node):
 
     def _make_callback(self, topic: str):
         def callback(data: bytes) -> None:
-            if topic == M.TOPIC_RUN_INFO and self._on_info(data) == "recorder":
-                return  # the recorder's own announcements are about the recording, not the run
+            if topic == M.TOPIC_RUN_INFO:
+                self._on_info(data)
             self.writer.write(topic, data)
         return callback
 
@@ -97,11 +104,14 @@ class RecorderNode(Node):
             node, event, values = M.info_from_msg(deserialize_message(data, M.message_class(M.TYPE_RUN_INFO)))
         except M.MessageError:
             return None
+        if node == "controller" and values.get("instance"):
+            self.controller_instances.add(str(values["instance"]))
         if node == "controller" and self.attached is None and values.get("abstraction_path"):
             self._attach(Path(str(values["abstraction_path"])), str(values.get("abstraction_sha256", "")))
-        if event == "done" and node in ("plant", "controller"):
+        if (event == "done" and node in ("plant", "controller")) or (event == "failed" and node == "plant"):
             self.done_info[node] = values
             if node == "plant" and self._done_at is None:
+                self.plant_failed = event == "failed"
                 self._done_at = time.monotonic()
         return node
 
@@ -142,6 +152,8 @@ class RecorderNode(Node):
         for topic, (node, key) in _EXPECTED.items():
             info = self.done_info.get(node)
             if info is None:
+                if node == "controller" and self.plant_failed:
+                    continue  # the plant gave up on it: it is gone and will never announce its count
                 out[topic] = f"no 'done' from the {node} yet"
                 continue
             sent = int(info.get("counters", {}).get(key, 0))
@@ -149,15 +161,23 @@ class RecorderNode(Node):
                 out[topic] = f"{counts.get(topic, 0)} of {sent}"
         return out
 
+    def _complete(self, topic: str, expected: int) -> bool:
+        got = self.writer.counts.get(topic, 0)
+        if topic == M.TOPIC_PACKET and (len(self.controller_instances) > 1 or self.plant_failed):
+            return got >= expected  # earlier (crashed) controllers sent packets nobody announced
+        return got == expected
+
     def close(self) -> None:
         """Write the summary record, finish the bag, end the node."""
         if self.done.done():
             return
         counts = self.writer.counts
         expected = {t: int(self.done_info.get(n, {}).get("counters", {}).get(k, -1)) for t, (n, k) in _EXPECTED.items()}
-        complete = all(counts.get(t, 0) == e for t, e in expected.items())
+        complete = all(self._complete(t, e) for t, e in expected.items())
         self.writer.add_metadata("ncs_ltl.recording", {
             "complete": str(complete).lower(), "abstraction": self.attached or "",
+            "controller_instances": str(len(self.controller_instances)),
+            "plant_failed": str(self.plant_failed).lower(),
             **{f"recorded{t.replace('/', '.')}": str(counts.get(t, 0)) for t in M.TOPICS},
             **{f"sent{t.replace('/', '.')}": str(e) for t, e in expected.items()},
         })
