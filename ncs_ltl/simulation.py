@@ -7,7 +7,8 @@
   transmissions.
 - :class:`Plant`: the plant of eq. sys.
 - :func:`simulate`: Algorithm 1 in closed loop for a number of steps; with
-  ``periodic=True`` the periodic baseline (``l* = 1`` always).
+  ``periodic=True`` the periodic baseline (``l* = 1`` always); with
+  ``strategy="optimized"`` the LP-chosen packets of :mod:`ncs_ltl.control.optimized`.
 - :func:`verify_run`: checks a run (any array of states, e.g. the ground truth
   recorded in a bag) against the abstraction and plan *without* the controller
   code: tube exits per step, obstacle hits, leaving the outer set, the trace
@@ -207,6 +208,8 @@ class SimResult:
         The periodic baseline (``l* = 1`` always).
     prefix, cycle : tuple of str
         The plan followed.
+    strategy : str
+        The controller's packet strategy (``"interpolation"``: the paper's).
     """
 
     states: np.ndarray
@@ -224,6 +227,7 @@ class SimResult:
     periodic: bool
     prefix: tuple[str, ...]
     cycle: tuple[str, ...]
+    strategy: str = "interpolation"
 
     @property
     def transmissions(self) -> int:
@@ -251,7 +255,7 @@ def _lasso(plan: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
 def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int = 800,
              disturbance: str | Callable[..., FloatArray] = "uniform", seed: int = 0, horizon: int | None = None,
              *, periodic: bool = False, x0: ArrayLike | None = None,
-             controller: SelfTriggeredController | None = None) -> SimResult:
+             controller: SelfTriggeredController | None = None, strategy: str | None = None) -> SimResult:
     """Run Algorithm 1 (or the periodic scheme) in closed loop.
 
     Parameters
@@ -271,6 +275,10 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
         Initial state (the scenario's when omitted).
     controller : SelfTriggeredController, optional
         Reuse a controller already built for this plan and horizon.
+    strategy : str, optional
+        ``"interpolation"`` (the paper's packets) or ``"optimized"``; by default
+        the given controller's, else ``"interpolation"``. Ignored by the
+        periodic baseline, which sends every step either way.
     """
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
         raise ControlError(f"steps: expected a non-negative integer, got {steps!r}")
@@ -280,10 +288,14 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
     H = scenario.horizon if horizon is None else horizon
     if periodic:
         H = 1
+    if strategy is None:
+        strategy = controller.strategy if controller is not None else "interpolation"
     ctrl = controller if controller is not None else SelfTriggeredController(
-        abstraction, prefix, cycle, H, scenario=scenario)
+        abstraction, prefix, cycle, H, scenario=scenario, strategy=strategy)
     if ctrl.horizon != H:
         raise ControlError(f"controller: built for horizon {ctrl.horizon}, but the run asks for {H}")
+    if ctrl.strategy != strategy and not periodic:
+        raise ControlError(f"controller: uses the {ctrl.strategy!r} strategy, but the run asks for {strategy!r}")
     if isinstance(disturbance, str):
         dist: Callable[..., FloatArray] = make_disturbance(disturbance, scenario.W, seed, controller=ctrl)
         kind = disturbance
@@ -325,7 +337,7 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
         states=states, inputs=inputs, disturbances=ws, comm_steps=np.array(comm, dtype=int),
         l_star=np.array(lstar, dtype=int), statuses=tuple(statuses), packet_times_s=np.array(times),
         loop_time_s=loop_time, steps=steps, horizon=H, seed=int(seed), disturbance=kind, periodic=periodic,
-        prefix=prefix, cycle=cycle,
+        prefix=prefix, cycle=cycle, strategy=ctrl.strategy,
     )
 
 
@@ -691,6 +703,8 @@ class TableRow:
     steps, first_steps, horizon : int
     loop_time_s : float
         Median closed-loop wall time of one run.
+    strategy : str
+        The packet strategy of the self-triggered runs (the periodic run is the same either way).
     """
 
     name: str
@@ -715,6 +729,7 @@ class TableRow:
     first_steps: int
     horizon: int
     loop_time_s: float
+    strategy: str = "interpolation"
 
     @property
     def guarantees_hold(self) -> bool:
@@ -736,13 +751,16 @@ def resolve_formula(spec: str) -> tuple[str, str]:
 def transmission_table(scenario: Scenario, abstraction: Abstraction, specs: Sequence[str],
                        disturbances: Sequence[str] = ("uniform", "adversarial"), seeds: Sequence[int] = (0, 1, 2),
                        steps: int = 800, horizon: int | None = None, first_steps: int = 40,
-                       runs: dict[tuple[str, str, int], SimResult] | None = None) -> list[TableRow]:
+                       runs: dict[tuple[str, str, int], SimResult] | None = None,
+                       strategy: str = "interpolation") -> list[TableRow]:
     """Run every formula under every disturbance model and seed, check each run, and tabulate.
 
     Each formula is planned once (:func:`ncs_ltl.planning.plan`) and its
     controller built once. Every run, and one periodic run per row, is checked
     by :func:`verify_run`. ``runs``, when given, receives each self-triggered
-    run under ``(name, disturbance, seed)``.
+    run under ``(name, disturbance, seed)``. ``strategy`` chooses the
+    self-triggered controller's packets (the paper's ``"interpolation"`` or
+    ``"optimized"``); the lower bound and the periodic run do not depend on it.
     """
     from .planning import plan as make_plan
 
@@ -751,7 +769,7 @@ def transmission_table(scenario: Scenario, abstraction: Abstraction, specs: Sequ
     for spec in specs:
         name, formula = resolve_formula(spec)
         pl = make_plan(abstraction, formula)
-        ctrl = SelfTriggeredController.from_plan(abstraction, pl, H, scenario=scenario)
+        ctrl = SelfTriggeredController.from_plan(abstraction, pl, H, scenario=scenario, strategy=strategy)
         lb = transmission_lower_bound(ctrl, steps)
         lb_first = transmission_lower_bound(ctrl, min(first_steps, steps))
         periodic_ctrl = SelfTriggeredController.from_plan(abstraction, pl, 1, scenario=scenario)
@@ -786,7 +804,7 @@ def transmission_table(scenario: Scenario, abstraction: Abstraction, specs: Sequ
                 paper=PAPER_TRANSMISSIONS.get(name) if steps == 800 and H == 10 else None,
                 paper_first=PAPER_PHI1_FIRST_40 if name == "phi1" and first_steps == 40 and H == 10 else None,
                 steps=steps, first_steps=first_steps, horizon=H,
-                loop_time_s=float(np.median(times)) if times else 0.0,
+                loop_time_s=float(np.median(times)) if times else 0.0, strategy=strategy,
             ))
     return rows
 

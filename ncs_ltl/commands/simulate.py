@@ -4,7 +4,9 @@ Builds the abstraction (or loads ``--abstraction``), plans the formula, runs
 the self-triggered controller and the periodic baseline under the chosen
 disturbance model and seeds, checks every run independently (tubes, obstacles,
 trace, Spot) and prints the transmission table. ``--all`` runs the paper's
-three formulas under uniform and adversarial disturbance.
+three formulas under uniform and adversarial disturbance. ``--strategy
+optimized`` replaces the paper's vertex-interpolation packets by LP-chosen ones
+under the same trigger test (:mod:`ncs_ltl.control.optimized`).
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=None,
                         help="number of consecutive seeds (default 1; --all: 5)")
     parser.add_argument("--horizon", type=int, default=None, help="prediction horizon H (default: the scenario's)")
+    parser.add_argument("--strategy", default="interpolation", choices=("interpolation", "optimized"),
+                        help="packets by the paper's vertex interpolation (default) or chosen by an LP for the "
+                             "longest silence under the same trigger test")
     parser.add_argument("--plot", help="write the run's figure (PNG/PDF/SVG) to this path")
     parser.add_argument("--json", help="also write the table as JSON to this path")
 
@@ -65,9 +70,9 @@ def run(args: argparse.Namespace) -> int:
     seeds = list(range(args.seed, args.seed + n_seeds))
     runs: dict = {}
     rows = transmission_table(scenario, abstraction, specs, disturbances, seeds, args.steps, args.horizon,
-                              runs=runs)
+                              runs=runs, strategy=args.strategy)
     H = rows[0].horizon
-    print(f"{scenario.name}: H = {H}, k in [0, {args.steps}], seeds {seeds[0]}..{seeds[-1]}; "
+    print(f"{scenario.name}: {args.strategy} packets, H = {H}, k in [0, {args.steps}], seeds {seeds[0]}..{seeds[-1]}; "
           f"counts over seeds as min/median/max; 'bound' = fewest sends any horizon-{H} scheme needs on these "
           f"tubes; outside/exits/hits/trace violations summed over all runs (must be 0)")
     print(format_table(rows))

@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -40,6 +40,9 @@ from ..abstraction.system import Abstraction
 from ..config import Scenario
 from ..errors import ControlError
 from .schedule import CONTAINMENT_TOL, TRIGGER_TOL, Schedule, TubeSlot, build_schedule
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .optimized import PacketOptimizer
 
 FloatArray = NDArray[np.float64]
 
@@ -108,6 +111,10 @@ class SelfTriggeredController:
     scenario : Scenario, optional
         The abstraction's scenario, when the caller has it (otherwise rebuilt
         from the scenario stored in the abstraction).
+    strategy : str
+        ``"interpolation"`` (default): the paper's packets (vertex
+        interpolation); ``"optimized"``: inputs chosen by an LP for the longest
+        silence under the same trigger test (:mod:`ncs_ltl.control.optimized`).
 
     Raises
     ------
@@ -116,7 +123,10 @@ class SelfTriggeredController:
     """
 
     def __init__(self, abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str], horizon: int,
-                 *, scenario: Scenario | None = None) -> None:
+                 *, scenario: Scenario | None = None, strategy: str = "interpolation") -> None:
+        if strategy not in ("interpolation", "optimized"):
+            raise ControlError(f"strategy: expected 'interpolation' or 'optimized', got {strategy!r}")
+        self.strategy = strategy
         self.abstraction = abstraction
         self.schedule: Schedule = build_schedule(abstraction, prefix, cycle, horizon, scenario)
         self.horizon = self.schedule.horizon
@@ -133,17 +143,22 @@ class SelfTriggeredController:
         self._prev_pair = sch.prev_pair_at.tolist()
         self._next = [sch.next_index(kk) for kk in range(sch.table_len)]
         self._hW = {}  # id(H) -> h_W(H rows), for the fallback LP
+        self.optimizer: PacketOptimizer | None = None
+        if strategy == "optimized":
+            from .optimized import PacketOptimizer
+
+            self.optimizer = PacketOptimizer(self)
 
     # ------------------------------------------------------------ construction helpers
     @classmethod
     def from_plan(cls, abstraction: Abstraction, plan: Any, horizon: int, *,
-                  scenario: Scenario | None = None) -> "SelfTriggeredController":
+                  scenario: Scenario | None = None, strategy: str = "interpolation") -> "SelfTriggeredController":
         """Build from a planner result with ``prefix`` and ``cycle`` attributes."""
         try:
             prefix, cycle = plan.prefix, plan.cycle
         except AttributeError:
             raise ControlError("plan: expected an object with 'prefix' and 'cycle' (a planning.Plan)") from None
-        return cls(abstraction, prefix, cycle, horizon, scenario=scenario)
+        return cls(abstraction, prefix, cycle, horizon, scenario=scenario, strategy=strategy)
 
     @property
     def period(self) -> int:
@@ -202,6 +217,22 @@ class SelfTriggeredController:
     # ------------------------------------------------------------ Algorithm 1
     def packet(self, k: int, x: ArrayLike) -> Packet:
         """Inputs and next transmission step for the state ``x`` measured at step ``k``.
+
+        The paper's packet (:meth:`interpolation_packet`), or the optimised one
+        when the controller was built with ``strategy="optimized"``.
+
+        Raises
+        ------
+        ControlError
+            For a state of the wrong size, NaN or infinite entries, or a step
+            that is not a non-negative integer.
+        """
+        if self.optimizer is not None:
+            return self.optimizer.packet(k, x)
+        return self.interpolation_packet(k, x)
+
+    def interpolation_packet(self, k: int, x: ArrayLike) -> Packet:
+        """Algorithm 1's packet (vertex interpolation, eq. com_input) for ``x`` measured at step ``k``.
 
         Parameters
         ----------
