@@ -9,7 +9,13 @@ Prints three tables:
    adversarial disturbance, several seeds) beside the paper's counts and the
    lower bound of IMPLEMENTATION-NOTES section 7;
 3. where the transmissions happen: per plan pair, its length, tube sizes, the
-   sends made there and the lower bound's sends there.
+   sends made there and the lower bound's sends there;
+4. the paper's packets (vertex interpolation) against the optimised ones
+   (:mod:`ncs_ltl.control.optimized`, same trigger test) and the lower bound:
+   transmissions per formula and disturbance over several seeds, per-packet
+   time (median / p99 / max, re-timed best of ``--repeat``), LPs per packet and
+   what stops each optimised packet (``H`` reached, or no inputs reach one step
+   more; "at bound": packets whose ``l*`` equals the reach-set limit of the bound).
 
 Usage::
 
@@ -34,6 +40,11 @@ from ncs_ltl.control import SelfTriggeredController
 from ncs_ltl.planning import plan as make_plan
 from ncs_ltl.simulation import (PAPER_FORMULAS, format_table, max_silent_steps, simulate, transmission_lower_bound,
                                 transmission_table)
+
+
+def _spread(v) -> str:
+    v = sorted(int(a) for a in v)
+    return str(v[0]) if v[0] == v[-1] else f"{v[0]}/{int(np.median(v))}/{v[-1]}"
 
 def _packet_times(ctrl: SelfTriggeredController, queries: list[tuple[int, np.ndarray]], repeat: int) -> np.ndarray:
     """Per-query best-of-``repeat`` time of ``ctrl.packet`` (seconds)."""
@@ -104,6 +115,49 @@ def pair_table(scenario, abstraction, seeds: int) -> str:
     return "\n".join(lines)
 
 
+def strategy_table(scenario, abstraction, seeds: int, repeat: int) -> str:
+    """Paper vs optimised packets vs the lower bound (see the module docstring, table 4)."""
+    head = ("formula", "disturbance", "seeds", "paper tx", "optimized tx", "bound", "paper med/p99 us",
+            "opt med/p99/max us", "LPs/packet", "stop: H/tubes/paper", "at bound")
+    body = []
+    for name, formula in PAPER_FORMULAS.items():
+        pl = make_plan(abstraction, formula)
+        paper = SelfTriggeredController.from_plan(abstraction, pl, scenario.horizon, scenario=scenario)
+        opt = SelfTriggeredController.from_plan(abstraction, pl, scenario.horizon, scenario=scenario,
+                                                strategy="optimized")
+        lb = transmission_lower_bound(paper, 800)
+        fit = max_silent_steps(paper)
+        sch = paper.schedule
+        for dist in ("uniform", "adversarial"):
+            tx0, tx1, q0, q1 = [], [], [], []
+            for seed in range(seeds):
+                r0 = simulate(scenario, abstraction, pl, 800, dist, seed, controller=paper)
+                r1 = simulate(scenario, abstraction, pl, 800, dist, seed, controller=opt)
+                tx0.append(r0.transmissions)
+                tx1.append(r1.transmissions)
+                q0 += [(int(k), r0.states[k]) for k in r0.comm_steps]
+                q1 += [(int(k), r1.states[k]) for k in r1.comm_steps]
+            t0 = _packet_times(paper, q0, repeat) * 1e6
+            t1 = _packet_times(opt, q1, repeat) * 1e6
+            info = [opt.optimizer.solve(k, x) for k, x in q1]
+            stops = {key: sum(i.limit == key for i in info) for key in ("horizon", "tubes", "paper")}
+            at_bound = 0
+            for (k, _), i in zip(q1, info):
+                reach = 0  # the largest l with W_j fitting (centred) in the tube at k + j for all j <= l
+                while reach < sch.horizon and fit[sch.index(k + reach + 1)] >= reach + 1:
+                    reach += 1
+                at_bound += i.packet.l_star >= reach
+            body.append((name, dist, str(seeds), _spread(tx0), _spread(tx1), str(lb),
+                         f"{np.median(t0):.0f}/{np.percentile(t0, 99):.0f}",
+                         f"{np.median(t1):.0f}/{np.percentile(t1, 99):.0f}/{t1.max():.0f}",
+                         f"{np.mean([i.lps for i in info]):.2f}",
+                         f"{stops['horizon']}/{stops['tubes']}/{stops['paper']}", f"{at_bound}/{len(info)}"))
+    widths = [max(len(h), *(len(b[i]) for b in body)) for i, h in enumerate(head)]
+    lines = ["  ".join(h.ljust(w) if i < 2 else h.rjust(w) for i, (h, w) in enumerate(zip(head, widths)))]
+    lines += ["  ".join(c.ljust(w) if i < 2 else c.rjust(w) for i, (c, w) in enumerate(zip(b, widths))) for b in body]
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(ROOT / "config" / "paper_example.yaml"))
@@ -131,6 +185,11 @@ def main() -> None:
     print(format_table(rows))
     print(f"({time.perf_counter() - t0:.1f} s for the table)")
 
+    print(f"\n== paper packets vs optimised packets vs the lower bound, k in [0, 800], {args.seeds} seeds ==")
+    t0 = time.perf_counter()
+    print(strategy_table(scenario, abstraction, args.seeds, max(1, min(args.repeat, 3))))
+    print(f"({time.perf_counter() - t0:.1f} s for the table)")
+
     print("\n== where the transmissions happen (first pass through each plan pair) ==")
     print(pair_table(scenario, abstraction, min(args.seeds, 3)))
     for name, formula in PAPER_FORMULAS.items():
@@ -138,7 +197,9 @@ def main() -> None:
         for H in (5, 10, 20):
             ctrl = SelfTriggeredController.from_plan(abstraction, pl, H, scenario=scenario)
             r = simulate(scenario, abstraction, pl, 800, "uniform", 0, H, controller=ctrl)
-            print(f"{name} H={H:>2}: {r.transmissions} transmissions (bound {transmission_lower_bound(ctrl, 800)})")
+            ro = simulate(scenario, abstraction, pl, 800, "uniform", 0, H, strategy="optimized")
+            print(f"{name} H={H:>2}: {r.transmissions} transmissions, optimised {ro.transmissions} "
+                  f"(bound {transmission_lower_bound(ctrl, 800)})")
 
 
 if __name__ == "__main__":
