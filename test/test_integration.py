@@ -309,7 +309,8 @@ def test_ctrl_c_stops_the_nodes_cleanly(graph, tmp_path, paper_abstraction_path)
     bag = tmp_path / "interrupted"
     graph.start("recorder", "recorder", bag=bag)
     graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
-    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=100000, time_scale=0.05)
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=100000, time_scale=0.05,
+                late_packet="wait")
     end = time.monotonic() + 120
     while time.monotonic() < end and "starting at k = 0" not in graph.log("plant"):
         time.sleep(0.05)
@@ -321,3 +322,165 @@ def test_ctrl_c_stops_the_nodes_cleanly(graph, tmp_path, paper_abstraction_path)
         assert "Traceback" not in graph.log(name)
     b = read_bag(bag)
     assert not b.truncated and b.count(M.TOPIC_GROUND_TRUTH) > 0  # finished by the recorder's shut-down
+
+
+# ---------------------------------------------------------------- network faults
+def _wait_for_truth(bag: Path, count: int, timeout: float = 120.0) -> None:
+    """Until the bag being written holds ``count`` ground-truth messages (the run is that far)."""
+    mcap = bag / f"{bag.name}_0.mcap"
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if mcap.is_file() and read_bag(mcap).count(M.TOPIC_GROUND_TRUTH) >= count:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the run did not reach {count} steps in {timeout:g} s")
+
+
+def _check_equals_offline(run, sim, scenario, abstraction, plan_):
+    """Same transmissions and, bit for bit, the same states as the offline run; the guarantees re-checked."""
+    assert run.comm_steps.tolist() == sim.comm_steps.tolist()
+    X, U = run.trajectory()
+    np.testing.assert_array_equal(X, sim.states)
+    np.testing.assert_array_equal(U, sim.inputs)
+    check = verify_run(scenario, abstraction, plan_, PAPER_FORMULAS["phi1"], X)
+    assert check.tube_exits == 0 and check.obstacle_hits == 0 and check.outer_exits == 0
+    assert check.trace_consistent and check.accepted is True
+
+
+def test_controller_killed_and_restarted_mid_run(graph, tmp_path, paper_scenario, paper_abstraction,
+                                                 paper_abstraction_path, phi1_plan):
+    """kill -9 of the controller, a new one started with resume: the plant's resend is answered, nothing changes."""
+    steps, seed = 400, 4
+    bag = tmp_path / "restart_bag"
+    graph.start("recorder", "recorder", bag=bag, flush_period=0.1)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=seed, time_scale=0.1,
+                late_packet="wait", packet_timeout=0.2)
+    _wait_for_truth(bag, 100)
+    assert graph.kill("controller") == -signal.SIGKILL
+    time.sleep(0.5)  # the plant reaches its next communication step and resends into the void
+    graph.start("controller2", "controller", abstraction=paper_abstraction_path, formula="phi1", resume=True)
+    graph.expect_ok("plant", "controller2", "recorder")
+
+    run = load_run(bag)
+    sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
+    _check_equals_offline(run, sim, paper_scenario, paper_abstraction, phi1_plan)
+    done = run.info("plant", "done")["counters"]
+    assert done["timeouts"] >= 1 and done["resends"] == run.resends >= 1   # the bag's count, independently
+    echoes = ("duplicate", "stale")  # answers to two resends in flight: counted, not applied
+    assert all(v == 0 for r, v in done["rejected"].items() if r not in echoes)  # the new packets' seq went on
+    assert run.bag.metadata["ncs_ltl.recording"]["controller_instances"] == "2"
+    assert run.bag.metadata["ncs_ltl.recording"]["complete"] == "true"
+    assert "Traceback" not in graph.log("plant") + graph.log("controller2")
+
+
+def test_lossy_link_recovers_with_the_same_run(tmp_path, paper_scenario, paper_abstraction, paper_abstraction_path,
+                                               phi1_plan, monkeypatch):
+    """10 % of states and of packets lost (seeded): timeouts and resends recover, the run is the offline one."""
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    steps, seed = 400, 5
+    net = run_network(paper_abstraction_path, "phi1", bag=tmp_path / "lossy", steps=steps, seed=seed,
+                      extra_params={"plant": {"drop_packets": 0.1, "drop_seed": 1, "packet_timeout": 0.05},
+                                    "controller": {"drop_states": 0.1, "drop_seed": 2}}, timeout=240)
+    run = load_run(net.bag)
+    sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
+    _check_equals_offline(run, sim, paper_scenario, paper_abstraction, phi1_plan)
+    plant, ctrl = run.info("plant", "done")["counters"], run.info("controller", "done")["counters"]
+    assert plant["dropped"] > 0 and ctrl["dropped"] > 0
+    assert plant["resends"] == run.resends >= 1 and plant["timeouts"] >= 1  # the bag's count, independently
+    assert plant["late_steps"] == 0
+    from ncs_ltl.commands.report import make_report
+
+    rep = make_report(net.bag, draw=False)
+    assert rep.ok, rep.problems
+    assert rep.resends == plant["resends"] and rep.timeouts == plant["timeouts"] >= 1
+    assert rep.transmissions == sim.transmissions and rep.tube_exits == 0 and rep.accepted is True
+
+
+def test_controller_gone_for_good_plant_gives_up(graph, tmp_path, paper_scenario, paper_abstraction,
+                                                 paper_abstraction_path, phi1_plan):
+    """Bounded resends: one clear line, exit 3, a readable and finished bag that says where the run stopped."""
+    steps, seed, max_resends = 400, 6, 4
+    bag = tmp_path / "gave_up"
+    graph.start("recorder", "recorder", bag=bag, flush_period=0.1)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=seed, time_scale=0.1,
+                late_packet="wait", packet_timeout=0.1, max_resends=max_resends)
+    _wait_for_truth(bag, 60)
+    graph.kill("controller")
+    assert graph.wait("plant", 60) == 3
+    assert graph.wait("recorder", 60) == 0
+    log = graph.log("plant", 100000)
+    errors = [ln for ln in log.splitlines() if ln.startswith("plant: error:")]
+    assert len(errors) == 1 and "max_resends 4" in errors[0] and "Traceback" not in log
+
+    b = read_bag(bag)
+    assert not b.truncated and b.metadata["ncs_ltl.recording"]["plant_failed"] == "true"
+    run = load_run(bag)
+    failed = run.info("plant", "failed")
+    assert failed is not None and run.info("plant", "done") is None
+    assert failed["counters"]["max_unanswered"] == max_resends + 1
+    X, _ = run.trajectory()
+    K = X.shape[0] - 1
+    assert 0 < K < steps and K == run.comm_steps.max()                   # it stopped at its last transmission
+    sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
+    np.testing.assert_array_equal(X, sim.states[:K + 1])
+    assert [s.k for s in run.states][-(max_resends + 1):] == [K] * (max_resends + 1)  # the bounded resends
+    from ncs_ltl.commands.report import make_report
+
+    rep = make_report(bag, draw=False)
+    assert not rep.ok and rep.gave_up and any("gave up" in p for p in rep.problems)
+
+
+def test_real_time_late_packets_hold_the_input_and_are_reported(graph, tmp_path, paper_scenario, paper_abstraction,
+                                                                paper_abstraction_path):
+    """time_scale > 0: a lost state makes its packet late; the plant does not wait, holds, and says so."""
+    steps = 300
+    bag = tmp_path / "late"
+    graph.start("recorder", "recorder", bag=bag)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1",
+                drop_states=0.2, drop_seed=3)
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=7, time_scale=0.2,
+                packet_timeout=0.5)
+    graph.expect_ok("plant", "controller", "recorder")
+    run = load_run(bag)
+    done = run.info("plant", "done")
+    late = done["counters"]["late_steps"]
+    assert late > 0 and done["certified"] is False and "NOT certified" in graph.log("plant", 100000)
+    X, U = run.trajectory()
+    assert X.shape[0] == steps + 1                                       # the plant never waited
+    held = int(np.sum(np.all(U[1:] == U[:-1], axis=1)))
+    assert held >= late                                                  # each late step repeated the last input
+    from ncs_ltl.commands.report import make_report
+
+    rep = make_report(bag, draw=False)
+    assert rep.late_steps == late and not rep.ok and any("not certified" in p for p in rep.problems)
+
+
+def test_run_network_errors_are_one_line_and_leave_no_process(tmp_path, paper_abstraction_path, monkeypatch):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    with pytest.raises(NetworkError, match="abstraction: .*no such file"):
+        run_network(tmp_path / "missing.json", bag=tmp_path / "b0")
+    with pytest.raises(NetworkError, match="extra_params: unknown node 'plnat'"):
+        run_network(paper_abstraction_path, bag=tmp_path / "b0", extra_params={"plnat": {}})
+    # A controller that cannot start: the plant gives up matching, the recorder would wait forever -> timeout.
+    with pytest.raises(NetworkError) as info:
+        run_network(paper_abstraction_path, "F nosuchprop", bag=tmp_path / "b1", steps=10, timeout=7,
+                    extra_params={"plant": {"match_timeout": 2.0}}, logdir=tmp_path / "logs")
+    assert "\n" not in str(info.value) and "did not finish" in str(info.value)
+    assert "controller: error: parameter 'formula'" in (tmp_path / "logs" / "controller.log").read_text()
+    assert "plant: error: not matched" in (tmp_path / "logs" / "plant.log").read_text()
+    assert not _children_running()  # every node process was stopped
+
+
+def _children_running() -> list[int]:
+    """Live (not zombie) child processes of this test process."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == os.getpid() and fields[0] != "Z":
+            out.append(int(stat.parent.name))
+    return out

@@ -103,7 +103,10 @@ def test_state_validation():
     assert M.check_state(st(5, 4), after, P_NS).reason == "duplicate"
     assert M.check_state(st(9, 3), after, P_NS).reason == "seq_back"
     assert M.check_state(st(4, 6), after, P_NS).reason == "stale"
-    assert isinstance(M.check_state(st(7, 6), after, P_NS), M.StateMsg)        # early: resync after a late packet
+    assert M.check_state(st(7, 6), after, P_NS).reason == "future"
+    later = M.StateExpectation(last_k=5, last_seq=4, next_comm_step=9, n=n, any_later=True)
+    assert isinstance(M.check_state(st(12, 6), later, P_NS), M.StateMsg)       # real time: resync after a late packet
+    assert M.check_state(st(4, 6), later, P_NS).reason == "stale"
     assert isinstance(M.check_state(st(3, 0), M.StateExpectation(None, None, None, n, resume=True), P_NS),
                       M.StateMsg)                                              # a restarted controller
     assert M.check_state(st(12, 6), after, P_NS).reason == "future"

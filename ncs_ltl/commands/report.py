@@ -62,6 +62,10 @@ class BagReport:
     accepted: bool | None
     figure: str | None
     problems: tuple[str, ...] = field(default_factory=tuple)
+    timeouts: int = 0
+    late_steps: int = 0
+    gave_up: str | None = None
+    controller_instances: int = 1
 
     @property
     def ok(self) -> bool:
@@ -99,7 +103,8 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     ab.check_scenario(scenario)
     ctrl_info = run.info("controller", "done") or run.info("controller")
     plant_start = run.info("plant", "start") or {}
-    plant_done = run.info("plant", "done")
+    plant_failed = run.info("plant", "failed")  # it gave up after max_resends
+    plant_done = run.info("plant", "done") or plant_failed
     if ctrl_info is None:
         raise NcsLtlError(f"{bag}: no announcement of the controller in the bag (formula and plan unknown)")
     if ctrl_info.get("scenario_digest") != scenario.digest:
@@ -125,6 +130,13 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
             problems.append(f"the bag holds {len(run.states)} state messages, the plant sent {states_announced}")
     else:
         problems.append("no 'done' announcement of the plant: the run did not finish while recording")
+    counters = (plant_done or {}).get("counters", {})
+    if plant_failed is not None:
+        problems.append(f"the plant gave up: {plant_failed.get('reason', '?')}")
+    late_steps = int(counters.get("late_steps", 0))
+    if late_steps:
+        problems.append(f"{late_steps} steps ran without their packet (late in real time, first at k = "
+                        f"{(plant_done or {}).get('first_late_step')}): the guarantee is not certified")
     recording = run.bag.metadata.get("ncs_ltl.recording", {})
     complete = recording.get("complete") == "true"
     if recording and not complete:
@@ -187,6 +199,9 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         obstacle_hits=check.obstacle_hits, outer_exits=check.outer_exits, disturbance_max_excess=w_excess,
         trace=check.trace, trace_consistent=check.trace_consistent, trace_problem=check.trace_problem,
         accepted=check.accepted, figure=str(figure_path) if figure_path else None, problems=tuple(problems),
+        timeouts=int(counters.get("timeouts", 0)), late_steps=late_steps,
+        gave_up=str(plant_failed.get("reason", "")) if plant_failed is not None else None,
+        controller_instances=int(recording.get("controller_instances", "1") or 1),
     )
 
 
@@ -215,7 +230,9 @@ def run(args: argparse.Namespace) -> int:
         ("transmissions", f"{rep.transmissions} over k in [0, {rep.steps}]   periodic {rep.periodic} ({pct:.1f} %)"
                           + (f"   lower bound {rep.lower_bound}" if rep.lower_bound is not None else "")),
         ("", f"{rep.state_messages} state messages in the bag, the plant sent "
-             f"{rep.states_announced if rep.states_announced is not None else '?'} ({rep.resends} resends)"),
+             f"{rep.states_announced if rep.states_announced is not None else '?'} ({rep.resends} resends, "
+             f"{rep.timeouts} timeouts, {rep.late_steps} late steps, {rep.controller_instances} controller "
+             f"instance{'s' if rep.controller_instances != 1 else ''})"),
         ("l*", (f"mean {ls['mean']:.2f}  median {ls['median']:g}  min {ls['min']}  max {ls['max']}   "
                 + "  ".join(f"{k}:{v}" for k, v in rep.l_star_histogram.items())) if ls else "no packets"),
         ("rejected", "; ".join(f"{n}: {_rejections(c)}" for n, c in rep.rejected.items()) or "unknown"),

@@ -13,7 +13,9 @@ The controller is stateless in what it answers (a packet is a pure function
 of ``(k, x_k)``), so a controller restarted mid-run with ``resume: true``
 answers the plant's next resend exactly as the crashed one would have; its
 packets carry the sequence number of the state they answer, so the plant's
-``seq_back`` check passes across the restart. ``drop_states`` is fault
+``seq_back`` check passes across the restart. A plant that announces
+``late_packet: hold`` (real time) may send a state after the requested step
+when a packet came late; only then is such a state accepted. ``drop_states`` is fault
 injection: a seeded fraction of the states received is discarded as if lost on
 the link (the plant's timeout and resend recover).
 
@@ -132,6 +134,7 @@ class ControllerNode(Node):
         self.last_seq: int | None = None
         self.next_comm_step: int | None = None
         self.last_packet: Any = None
+        self.plant_holds_late = False  # the plant announced real time with late packets held: see check_state
         if p["drop_states"] >= 1.0:
             raise NodeParameterError(f"parameter 'drop_states': must be below 1, got {p['drop_states']!r}")
         self._drop_rng = np.random.default_rng(p["drop_seed"])
@@ -178,7 +181,8 @@ class ControllerNode(Node):
             return
         self.counters["states_received"] += 1
         verdict = M.check_state(msg, M.StateExpectation(self.last_k, self.last_seq, self.next_comm_step,
-                                                        self.controller.n, self.params["resume"]), self.period_ns)
+                                                        self.controller.n, self.params["resume"],
+                                                        self.plant_holds_late), self.period_ns)
         if isinstance(verdict, M.Rejection):
             self.counters["rejected"][verdict.reason] += 1
             self.get_logger().warning(f"state rejected: {verdict}")
@@ -201,7 +205,9 @@ class ControllerNode(Node):
             node, event, values = M.info_from_msg(msg)
         except M.MessageError:
             return
-        if node == "plant" and event == "done" and not self.done.done():
+        if node == "plant" and event == "start":
+            self.plant_holds_late = values.get("late_packet") == "hold"
+        if node == "plant" and event in ("done", "failed") and not self.done.done():
             self.announcer.announce("done", {**self.describe(), "counters": self.counters},
                                     k=int(values.get("steps", 0)) if isinstance(values.get("steps"), int) else 0)
             self.get_logger().info(f"run over: {self.counters['packets_sent']} packets sent, "

@@ -440,6 +440,7 @@ class StateExpectation:
     next_comm_step: int | None
     n: int
     resume: bool = False
+    any_later: bool = False
 
 
 def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg | Rejection:
@@ -447,8 +448,9 @@ def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg 
 
     Accepted: the first state at ``k = 0`` (at any step when ``resume``: a
     controller restarted mid-run); the state at the requested
-    ``next_comm_step``, or one before it (an early transmission: the plant
-    resynchronising after a packet came too late in real time); and a resend
+    ``next_comm_step`` (any later step when ``any_later``: a plant in real
+    time that ran a step without its late packet resynchronises with the state
+    it has then); and a resend
     of the last state (same ``k``, a newer sequence number: the plant did not
     get or rejected the packet), which is answered again with the same packet.
     """
@@ -466,7 +468,7 @@ def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg 
         return st
     if st.k < expect.last_k:
         return Rejection("stale", f"state of step {st.k}, the last answered was {expect.last_k}")
-    if st.k == expect.last_k or expect.next_comm_step is None or st.k <= expect.next_comm_step:
+    if st.k == expect.last_k or st.k == expect.next_comm_step or expect.any_later:
         return st
     return Rejection("future", f"state of step {st.k}, the controller asked for {expect.next_comm_step}")
 

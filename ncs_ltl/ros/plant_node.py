@@ -433,10 +433,7 @@ class PlantNode(Node):
         assert proto is not None
         if self.done.done():
             return
-        for timer in (self._timeout_timer, self._step_timer):
-            if timer is not None:
-                timer.cancel()
-        self.gt_pub.publish(proto.final_message())
+        self._stop()
         counters = self._final_counters()
         self.announcer.announce("done", {**self.describe(), "counters": counters, "certified": proto.certified,
                                          "first_late_step": proto.first_late_k}, k=proto.k)
@@ -446,6 +443,14 @@ class PlantNode(Node):
             self.get_logger().warning(f"{proto.counters['late_steps']} steps ran without their packet (first at "
                                       f"k = {proto.first_late_k}): the tube guarantee is not certified for this run")
         finish(self, self.done, 0, [self.gt_pub, self.announcer.publisher])
+
+    def _stop(self) -> None:
+        """No more steps or resends; the ground truth of the step the run ends at."""
+        assert self.protocol is not None
+        for timer in (self._timeout_timer, self._step_timer):
+            if timer is not None:
+                timer.cancel()
+        self.gt_pub.publish(self.protocol.final_message())
 
     def _final_counters(self) -> dict[str, Any]:
         proto = self.protocol
@@ -463,11 +468,8 @@ class PlantNode(Node):
         assert proto is not None
         if self.done.done():
             return
-        for timer in (self._timeout_timer, self._step_timer):
-            if timer is not None:
-                timer.cancel()
         proto.waiting_k = None
-        self.gt_pub.publish(proto.final_message())  # the ground truth ends at the step the plant stopped at
+        self._stop()  # the ground truth ends at the step the plant stopped at
         self.announcer.announce("failed", {**self.describe(), "counters": self._final_counters(), "reason": reason,
                                            "certified": False, "first_late_step": proto.first_late_k}, k=proto.k)
         print(f"plant: error: {reason}", file=sys.stderr, flush=True)
