@@ -1,13 +1,17 @@
 """Benchmark of the networked system: the 800-step lockstep run and the state -> packet round trip.
 
 Runs plant, controller and recorder as three processes on one ROS domain with
-localhost discovery (as the integration test does), ``--runs`` times, and prints:
+localhost discovery through :func:`ncs_ltl.ros.network.run_network` (as the
+integration test does), ``--runs`` times, and prints:
 
 - the lockstep run from the plant's ``k = 0`` to its last step (target: under 15 s),
   and the same including process start-up, discovery and shut-down;
 - the round trip on loopback from the publication of a state message to the
   plant's acceptance of its packet (median and 99th percentile over every
   exchange of every run; target: median under 2 ms);
+- the same run over a lossy link (``--drop``, default 10 % of states and of
+  packets lost, seeded; the plant's 50 ms timeout and resend recover):
+  run time, transmissions, resends and timeouts;
 - for reference, the offline ``simulate`` of the same run (no network).
 
 Every networked run is checked against the offline one (same transmissions).
@@ -18,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import subprocess
 import sys
 import tempfile
 import time
@@ -33,35 +36,20 @@ from ncs_ltl.abstraction.system import load_abstraction, save_abstraction  # noq
 from ncs_ltl.config import load_scenario  # noqa: E402
 from ncs_ltl.planning import plan  # noqa: E402
 from ncs_ltl.ros.bag import load_run  # noqa: E402
+from ncs_ltl.ros.network import free_domain_id, run_network  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, simulate  # noqa: E402
 
 
-def networked_run(abstraction: Path, bag: Path, steps: int, seed: int, domain: int) -> tuple[float, dict]:
-    env = {**os.environ, "ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-           "PYTHONPATH": str(ROOT)}
-    common = [sys.executable, "-m"]
-    t0 = time.perf_counter()
-    procs = [
-        subprocess.Popen(common + ["ncs_ltl.ros.recorder_node", "--ros-args", "-p", f"bag:={bag}"], env=env,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
-        subprocess.Popen(common + ["ncs_ltl.ros.controller_node", "--ros-args", "-p", f"abstraction:={abstraction}",
-                                   "-p", "formula:=phi1"], env=env,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
-        subprocess.Popen(common + ["ncs_ltl.ros.plant_node", "--ros-args", "-p", f"abstraction:={abstraction}",
-                                   "-p", f"steps:={steps}", "-p", f"seed:={seed}", "-p", "time_scale:=0.0"], env=env,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL),
-    ]
-    try:
-        codes = [p.wait(timeout=300) for p in procs]
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-                p.wait()
-    total = time.perf_counter() - t0
-    if any(codes):
-        raise SystemExit(f"a node failed (exit codes recorder/controller/plant: {codes})")
-    return total, load_run(bag).info("plant", "done")["counters"]
+def networked_run(abstraction: Path, bag: Path, steps: int, seed: int, domain: int,
+                  drop: float = 0.0) -> tuple[float, dict]:
+    """One run through :func:`ncs_ltl.ros.network.run_network`; ``drop`` = fraction lost each way (seeded)."""
+    extra = {}
+    if drop:
+        extra = {"plant": {"drop_packets": drop, "drop_seed": seed, "packet_timeout": 0.05},
+                 "controller": {"drop_states": drop, "drop_seed": seed + 1}}
+    net = run_network(abstraction, "phi1", bag=bag, steps=steps, seed=seed, domain_id=domain, extra_params=extra,
+                      logdir=bag.parent / f"{bag.name}_logs")
+    return net.wall_time_s, load_run(bag).info("plant", "done")["counters"]
 
 
 def main() -> int:
@@ -71,6 +59,7 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--domain", type=int, default=None, help="ROS domain id (default: a free one)")
     ap.add_argument("--abstraction", type=Path, default=None)
+    ap.add_argument("--drop", type=float, default=0.1, help="loss of the lossy-link rows, each way (default 0.1)")
     args = ap.parse_args()
 
     scenario = load_scenario(ROOT / "config" / "paper_example.yaml")
@@ -88,8 +77,6 @@ def main() -> int:
         sim = simulate(scenario, ab, p, args.steps, "uniform", args.seed)
         t_sim = time.perf_counter() - t
 
-        from ncs_ltl.ros.common import free_domain_id
-
         domain = args.domain if args.domain is not None else free_domain_id()
         totals, walls, rtts, tx = [], [], [], []
         for i in range(args.runs):
@@ -101,6 +88,12 @@ def main() -> int:
             walls.append(c["wall_time_s"])
             tx.append(c["transmissions"])
             rtts.append(c["round_trip_ms"])
+        lossy = []  # (wall of the run, transmissions, resends, timeouts, whole run)
+        for i in range(args.runs):
+            total, c = networked_run(path, tmpd / f"lossy{i}", args.steps, args.seed, domain, drop=args.drop)
+            if load_run(tmpd / f"lossy{i}").comm_steps.tolist() != sim.comm_steps.tolist():
+                raise SystemExit(f"lossy run {i}: the networked transmissions differ from the offline run")
+            lossy.append((c["wall_time_s"], c["transmissions"], c["resends"], c["timeouts"], total))
         n_rtt = sum(r["n"] for r in rtts)
         med = [r["median"] for r in rtts]
         p99 = [r["p99"] for r in rtts]
@@ -116,6 +109,13 @@ def main() -> int:
           f"{max(med):>9.3f}  median < 2 ms")
     print(f"{'state -> packet round trip, p99 per run [ms]':<52} {np.median(p99):>10.3f} {min(p99):>9.3f} "
           f"{max(p99):>9.3f}")
+    lw = [r[0] for r in lossy]
+    print(f"{f'lossy link ({args.drop:.0%} each way), plant k = 0 .. last [s]':<52} {np.median(lw):>10.3f} "
+          f"{min(lw):>9.3f} {max(lw):>9.3f}")
+    print(f"{'lossy link, whole run incl. start-up [s]':<52} {np.median([r[4] for r in lossy]):>10.3f} "
+          f"{min(r[4] for r in lossy):>9.3f} {max(r[4] for r in lossy):>9.3f}")
+    print(f"{'lossy link, transmissions / resends / timeouts':<52} "
+          + "   ".join(f"{r[1]}/{r[2]}/{r[3]}" for r in lossy) + "  (per run; same transmissions as offline)")
     print(f"{'offline simulate, same run (no network) [s]':<52} {t_sim:>10.3f}")
     print(f"({n_rtt} round trips in all)")
     return 0
