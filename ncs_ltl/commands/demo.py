@@ -96,6 +96,12 @@ def run(args: argparse.Namespace) -> int:
                               runs=runs)
     print(format_table(rows))
     ok &= all(r.guarantees_hold for r in rows)
+    print("\nbeyond the paper: optimised packets (an LP picks the open-loop inputs for the longest silence "
+          "under the same trigger test and tubes; same guarantee)")
+    opt_rows = transmission_table(scenario, abstraction, list(PAPER_FORMULAS), ["uniform"], [args.seed], args.steps,
+                                  strategy="optimized")
+    print(format_table(opt_rows))
+    ok &= all(r.guarantees_hold for r in opt_rows)
     figures = out / "figures"
     chosen = {r.name: runs[(r.name, "uniform", args.seed)] for r in rows}
     print(f"figure: {paper_figure(scenario, abstraction, chosen, figures / 'paper_figure.png')}")
@@ -121,7 +127,7 @@ def _networked(args: argparse.Namespace, out: Path, ab_path: Path, offline) -> b
     _section(f"5. networked run: recorder, controller, plant as ROS 2 processes (phi1, {args.steps} steps, lockstep)")
     bag = out / "bag"
     net = run_network(ab_path, "phi1", steps=args.steps, seed=args.seed, disturbance="uniform", bag=bag,
-                      logdir=out / "logs")
+                      logdir=out / "logs", overwrite=True)
     print(f"bag: {net.bag}  logs: {net.logdir}")
     _section("6. report on the bag alone (ncs-ltl report)")
     status = report.run(argparse.Namespace(bag=str(net.bag), figure=str(out / "figures" / "bag_report.png"),
