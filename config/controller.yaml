@@ -11,6 +11,9 @@ controller:
     plan: ""
     # prediction horizon H (0 = the scenario's; 1 = periodic)
     horizon: 0
+    # packet inputs: interpolation (the paper's Algorithm 1) or optimized (an LP picks the inputs for the
+    # longest silence under the same trigger test; same guarantee, fewer transmissions)
+    strategy: "interpolation"
     # exit when the plant announces the end of the run
     exit_on_done: true
     # accept a first state at any step (a controller restarted mid-run), not only k = 0

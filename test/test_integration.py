@@ -397,6 +397,25 @@ def test_lossy_link_recovers_with_the_same_run(tmp_path, paper_scenario, paper_a
     assert rep.transmissions == sim.transmissions and rep.tube_exits == 0 and rep.accepted is True
 
 
+def test_optimized_strategy_over_the_network_equals_offline(tmp_path, paper_scenario, paper_abstraction,
+                                                           paper_abstraction_path, phi1_plan, monkeypatch):
+    """The controller node with strategy=optimized sends what the offline optimised controller sends."""
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    steps, seed = 800, 3
+    net = run_network(paper_abstraction_path, "phi1", bag=tmp_path / "optimized", steps=steps, seed=seed,
+                      extra_params={"controller": {"strategy": "optimized"}}, timeout=240)
+    run = load_run(net.bag)
+    sim = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed, strategy="optimized")
+    paper = simulate(paper_scenario, paper_abstraction, phi1_plan, steps, "uniform", seed)
+    _check_equals_offline(run, sim, paper_scenario, paper_abstraction, phi1_plan)
+    assert run.info("controller", "done")["strategy"] == "optimized"
+    from ncs_ltl.commands.report import make_report
+
+    rep = make_report(net.bag, draw=False)
+    assert rep.ok and rep.strategy == "optimized" and rep.transmissions == sim.transmissions >= rep.lower_bound
+    assert sim.transmissions < paper.transmissions
+
+
 def test_controller_gone_for_good_plant_gives_up(graph, tmp_path, paper_scenario, paper_abstraction,
                                                  paper_abstraction_path, phi1_plan):
     """Bounded resends: one clear line, exit 3, a readable and finished bag that says where the run stopped."""

@@ -389,6 +389,7 @@ def test_bad_parameters_are_one_line_errors(ctx, tmp_path, paper_abstraction_pat
         (ControllerNode, [ab, Parameter("formula", value="G F p7")], NodeParameterError, "unknown proposition"),
         (ControllerNode, [ab, Parameter("formula", value="G(p1 U")], NodeParameterError, "formula"),
         (ControllerNode, [ab, Parameter("horizon", value=-2)], NodeParameterError, "'horizon': must be at least"),
+        (ControllerNode, [ab, Parameter("strategy", value="greedy")], NodeParameterError, "'strategy': expected one"),
         (PlantNode, [ab, Parameter("steps", value="many")], NodeParameterError, "'steps': expected an integer"),
         (PlantNode, [ab, Parameter("disturbance", value="gusty")], NodeParameterError, "'disturbance'"),
         (PlantNode, [ab, Parameter("time_scale", value=-1.0)], NodeParameterError, "'time_scale'"),

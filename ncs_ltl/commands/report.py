@@ -62,6 +62,7 @@ class BagReport:
     accepted: bool | None
     figure: str | None
     problems: tuple[str, ...] = field(default_factory=tuple)
+    strategy: str = "interpolation"
     timeouts: int = 0
     late_steps: int = 0
     gave_up: str | None = None
@@ -190,6 +191,7 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         bag=str(run.bag.path.parent if run.bag.path.parent.joinpath("metadata.yaml").is_file() else run.bag.path),
         truncated=run.bag.truncated, complete=complete, scenario=scenario.name, formula=formula,
         prefix=prefix, cycle=cycle, horizon=horizon, steps=steps,
+        strategy=str(ctrl_info.get("strategy", "interpolation")),
         disturbance=str(plant_start.get("disturbance", "")), seed=int(plant_start.get("seed", 0)),
         time_scale=float(plant_start.get("time_scale", 0.0)),
         wall_time_s=(plant_done or {}).get("counters", {}).get("wall_time_s"),
@@ -224,7 +226,7 @@ def run(args: argparse.Namespace) -> int:
         ("bag", f"{rep.bag} ({'cut short' if rep.truncated else 'complete' if rep.complete else 'incomplete'})"),
         ("scenario", rep.scenario),
         ("formula", rep.formula),
-        ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle) + f")^w   H = {rep.horizon}"),
+        ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle) + f")^w   H = {rep.horizon}, packets: {rep.strategy}"),
         ("run", f"{rep.steps} steps, disturbance {rep.disturbance} (seed {rep.seed}), time scale {rep.time_scale:g}"
                 + (f", {rep.wall_time_s:.2f} s" if rep.wall_time_s is not None else "")),
         ("transmissions", f"{rep.transmissions} over k in [0, {rep.steps}]   periodic {rep.periodic} ({pct:.1f} %)"

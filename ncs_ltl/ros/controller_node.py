@@ -39,6 +39,7 @@ from rclpy.task import Future
 
 from ..abstraction.system import load_abstraction
 from ..control import SelfTriggeredController
+from ..control.optimized import STRATEGIES
 from ..errors import PlanningError
 from . import messages as M
 from .common import Announcer, NodeParameterError, Param, declare, file_param, finish, run_node, scenario_for
@@ -49,6 +50,8 @@ PARAMS = (
     Param("formula", "G(F p1 & F p2 & F p3 & F p4)", "LTL formula (Spot syntax) to plan for, or phi1/phi2/phi3"),
     Param("plan", "", "plan file (JSON with prefix and cycle, as 'ncs-ltl plan --json' prints); '' = plan the formula"),
     Param("horizon", 0, "prediction horizon H (0 = the scenario's; 1 = periodic)", minimum=0),
+    Param("strategy", "interpolation", "packet inputs: 'interpolation' (the paper's Algorithm 1) or 'optimized' "
+                                       "(an LP picks inputs for the longest silence; same trigger test and guarantee)"),
     Param("exit_on_done", True, "exit when the plant announces the end of the run"),
     Param("resume", False, "accept a first state at any step (a controller restarted mid-run), not only k = 0"),
     Param("drop_states", 0.0, "fault injection: fraction of received states discarded as if lost", minimum=0),
@@ -127,7 +130,12 @@ class ControllerNode(Node):
                 raise NodeParameterError(f"parameter 'formula': {exc}") from None
             prefix, cycle = pl.prefix, pl.cycle
         self.formula, self.prefix, self.cycle, self.horizon = formula, tuple(prefix), tuple(cycle), horizon
-        self.controller = SelfTriggeredController(self.abstraction, prefix, cycle, horizon, scenario=self.scenario)
+        if p["strategy"] not in STRATEGIES:
+            raise NodeParameterError(f"parameter 'strategy': expected one of {', '.join(STRATEGIES)}, "
+                                     f"got {p['strategy']!r}")
+        self.strategy = p["strategy"]
+        self.controller = SelfTriggeredController(self.abstraction, prefix, cycle, horizon, scenario=self.scenario,
+                                                  strategy=self.strategy)
         self.period_ns = M.step_period_ns(self.scenario.model.period)
 
         self.last_k: int | None = None
@@ -161,7 +169,7 @@ class ControllerNode(Node):
             "scenario_digest": self.scenario.digest, "abstraction_path": str(self.abstraction_path),
             "abstraction_sha256": self.abstraction_sha256, "formula": self.formula,
             "plan": {"prefix": list(self.prefix), "cycle": list(self.cycle)}, "horizon": self.horizon,
-            "period_ns": self.period_ns, "packet_subscribers": self._matched,
+            "strategy": self.strategy, "period_ns": self.period_ns, "packet_subscribers": self._matched,
             "instance": f"{os.getpid()}@{self._t_created_ns}", "resume": self.params["resume"],
         }
 
