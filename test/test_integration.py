@@ -482,14 +482,25 @@ def test_run_network_errors_are_one_line_and_leave_no_process(tmp_path, paper_ab
         run_network(tmp_path / "missing.json", bag=tmp_path / "b0")
     with pytest.raises(NetworkError, match="extra_params: unknown node 'plnat'"):
         run_network(paper_abstraction_path, bag=tmp_path / "b0", extra_params={"plnat": {}})
-    # A controller that cannot start: the plant gives up matching, the recorder would wait forever -> timeout.
+    # A controller that cannot start: the run is stopped at once and the error names the controller's own line.
     with pytest.raises(NetworkError) as info:
-        run_network(paper_abstraction_path, "F nosuchprop", bag=tmp_path / "b1", steps=10, timeout=7,
-                    extra_params={"plant": {"match_timeout": 2.0}}, logdir=tmp_path / "logs")
-    assert "\n" not in str(info.value) and "did not finish" in str(info.value)
-    assert "controller: error: parameter 'formula'" in (tmp_path / "logs" / "controller.log").read_text()
-    assert "plant: error: not matched" in (tmp_path / "logs" / "plant.log").read_text()
+        run_network(paper_abstraction_path, "F nosuchprop", bag=tmp_path / "b1", steps=10, timeout=120,
+                    logdir=tmp_path / "logs")
+    assert "\n" not in str(info.value)
+    assert str(info.value).startswith("controller exited with 2: controller: error: parameter 'formula'")
     assert not _children_running()  # every node process was stopped
+    # A plant that cannot start (bad parameter): it never announces the end, the others are stopped anyway.
+    with pytest.raises(NetworkError) as info:
+        run_network(paper_abstraction_path, bag=tmp_path / "b2", steps=10, timeout=120, logdir=tmp_path / "logs2",
+                    extra_params={"plant": {"packet_timeout": 0.0005}})
+    assert str(info.value).startswith("plant exited with 2: plant: error: parameter 'packet_timeout'")
+    assert not _children_running()
+    # A node that never ends within the timeout is stopped and named.
+    with pytest.raises(NetworkError, match="did not finish within the run's timeout"):
+        run_network(paper_abstraction_path, bag=tmp_path / "b3", steps=10, timeout=3, logdir=tmp_path / "logs3",
+                    extra_params={"plant": {"match_timeout": 60.0, "wait_for_recorder": True},
+                                  "recorder": {"bag": tmp_path / "b3", "stop_on_done": False}})
+    assert not _children_running()
 
 
 def _children_running() -> list[int]:

@@ -233,6 +233,43 @@ class NetworkRun:
         return all(rc == 0 for rc in self.exit_codes.values())
 
 
+#: Seconds the controller and recorder get to finish after a plant that failed (it may never announce 'done').
+FAILED_PLANT_GRACE = 5.0
+
+
+def _supervise(graph: NodeGraph, deadline: float) -> tuple[dict[str, int], str | None]:
+    """Wait for the three nodes; never wait out the whole timeout for a run that has already failed.
+
+    The controller and the recorder end when the plant announces the end of the
+    run. A node that dies early (a bad parameter, a crash) therefore stops the
+    run at once, and a plant that exited with an error leaves the other two
+    :data:`FAILED_PLANT_GRACE` seconds (to close the bag) before they are stopped.
+    Returns the exit codes and the node that failed first (None when all ended well).
+    """
+    names = ("plant", "controller", "recorder")
+    plant_failed_at: float | None = None
+    first: str | None = None
+    while True:
+        codes = {n: graph.procs[n].poll() for n in names}
+        if first is None:
+            first = next((n for n in names if codes[n] not in (None, 0)), None)
+        if all(c is not None for c in codes.values()):
+            return {n: int(c) for n, c in codes.items()}, first  # type: ignore[arg-type]
+        now = time.monotonic()
+        if first in ("controller", "recorder") and codes["plant"] is None:
+            return graph.close(), first
+        if first == "plant" and plant_failed_at is None:
+            plant_failed_at = now
+        if plant_failed_at is not None and now - plant_failed_at > FAILED_PLANT_GRACE:
+            return graph.close(), first
+        if now > deadline:
+            running = [n for n in names if codes[n] is None]
+            graph.close()
+            raise NetworkError(f"{running[0]} did not finish within the run's timeout "
+                               f"(log: {graph.log_path(running[0])})")
+        time.sleep(0.02)
+
+
 def run_network(abstraction_path: str | Path, formula: str = "phi1", *, bag: str | Path, steps: int = 800,
                 seed: int = 0, disturbance: str = "uniform", time_scale: float = 0.0, domain_id: int | None = None,
                 logdir: str | Path | None = None, overwrite: bool = False,
@@ -287,9 +324,7 @@ def run_network(abstraction_path: str | Path, formula: str = "phi1", *, bag: str
     try:
         for name in ("recorder", "controller", "plant"):
             graph.start(name, name, **params[name])
-        codes: dict[str, int] = {}
-        for name in ("plant", "controller", "recorder"):
-            codes[name] = graph.wait(name, timeout - (time.monotonic() - t0))
+        codes, first_failed = _supervise(graph, t0 + timeout)
     except KeyboardInterrupt:
         graph.close()
         raise
@@ -300,9 +335,7 @@ def run_network(abstraction_path: str | Path, formula: str = "phi1", *, bag: str
                      logs={n: graph.log_path(n) for n in ("recorder", "controller", "plant")},
                      wall_time_s=time.monotonic() - t0,
                      commands={n: tuple(p.args) for n, p in graph.procs.items()})  # type: ignore[arg-type]
-    if check:
-        for name in ("plant", "controller", "recorder"):
-            if codes[name] != 0:
-                raise NetworkError(f"{name} exited with {codes[name]}: {graph.last_error(name)} "
-                                   f"(log: {graph.log_path(name)})")
+    if check and first_failed is not None:
+        raise NetworkError(f"{first_failed} exited with {codes[first_failed]}: {graph.last_error(first_failed)} "
+                           f"(log: {graph.log_path(first_failed)})")
     return run
