@@ -133,6 +133,12 @@ def run_node(prog: str, make: Callable[[Sequence[str] | None], Any], args: Seque
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         return 130
+    except RuntimeError:
+        # rclpy's SIGINT handler shuts the context down under the executor; a take that was under way then
+        # fails inside rclpy ("Unable to convert call argument"). That is the interrupt, not a crash.
+        if not rclpy.ok():
+            return 130
+        raise
     finally:
         if node is not None:
             node.destroy_node()
