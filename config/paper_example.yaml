@@ -26,6 +26,10 @@ regions:
   R4: {proposition: p4, box: [[3.5, 4.5], [3.5, 4.5]]}
 x0: [-4.0, -4.0]
 horizon: 10
+# Abstraction settings (all optional; ncs_ltl/config.py documents each). Routes are bounded by
+# planner_iterations, never by time, so the same seed gives the same file; planner_time is only a
+# wall-clock guard. The knobs that move transmissions most: nominal_speed (0 = automatic),
+# margin_weight and tube_weight (the communication-aware second stage).
 abstraction:
   seed: 0
   planner: rrtstar
