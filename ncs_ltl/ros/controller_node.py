@@ -87,12 +87,11 @@ def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ..
 
 def resolve_formula(text: str) -> str:
     """The formula text; ``phi1``/``phi2``/``phi3`` name the paper's formulas."""
-    from ..simulation import PAPER_FORMULAS
+    from ..simulation import resolve_formula as named_formula
 
-    text = text.strip()
-    if not text:
+    if not text.strip():
         raise NodeParameterError("parameter 'formula': is empty")
-    return PAPER_FORMULAS.get(text, text)
+    return named_formula(text)[1]
 
 
 class ControllerNode(Node):
