@@ -38,13 +38,7 @@ def build_parser(available: dict[str, object]) -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    available: dict[str, object] = {}
-    for name, (modname, _) in COMMANDS.items():
-        try:
-            available[name] = importlib.import_module(modname)
-        except ModuleNotFoundError as exc:
-            if exc.name != modname:
-                raise
+    available = {name: importlib.import_module(modname) for name, (modname, _) in COMMANDS.items()}
     parser = build_parser(available)
     args = parser.parse_args(argv)
     try:

@@ -56,11 +56,12 @@ def test_core_does_not_import_ros():
 def test_importing_the_core_loads_no_ros_module():
     code = (
         "import sys, ncs_ltl.config, ncs_ltl.geometry, ncs_ltl.abstraction.system, ncs_ltl.cli\n"
+        "try:\n    ncs_ltl.cli.main(['--help'])  # imports every sub-command module\nexcept SystemExit:\n    pass\n"
         "bad = [m for m in sys.modules if m.startswith('rclpy') or m.endswith('_msgs')]\n"
-        "print(','.join(bad))\n"
+        "print('ROS modules: ' + ','.join(bad))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
-    assert out.stdout.strip() == ""
+    assert out.stdout.strip().splitlines()[-1] == "ROS modules:"
 
 
 def test_registered_in_ament_index_with_ros2_run_executables():
