@@ -53,7 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .schedule import TRIGGER_TOL, TubeSlot
-from .self_triggered import STATUS_OK, Packet
+from .packet import STATUS_OK, Packet
 
 if TYPE_CHECKING:  # pragma: no cover
     from .self_triggered import SelfTriggeredController
@@ -228,7 +228,7 @@ class PacketOptimizer:
     # ------------------------------------------------------------ the LP
     def _solve(self, x: FloatArray, slots: Sequence[TubeSlot], lp: int) -> tuple[float, FloatArray | None]:
         """``(t*, inputs)`` of the LP for ``lp`` silent steps over the tubes ``slots`` (see the module docstring)."""
-        m, n = self.m, self.n
+        m = self.m
         nu = lp * m
         rows, rhs, tcol = [], [], []
         for l in range(1, lp + 1):

@@ -29,7 +29,6 @@ which is ``t <= 0`` exactly when the next tube can be reached robustly.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
@@ -39,6 +38,7 @@ from scipy.optimize import linprog
 from ..abstraction.system import Abstraction
 from ..config import Scenario
 from ..errors import ControlError
+from .packet import STATUS_OK, STATUS_OUTSIDE, Packet
 from .schedule import CONTAINMENT_TOL, TRIGGER_TOL, Schedule, TubeSlot, build_schedule
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -46,55 +46,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 FloatArray = NDArray[np.float64]
 
-STATUS_OK = "ok"
-STATUS_OUTSIDE = "outside_tube"
-
-
-@dataclass(frozen=True, eq=False)
-class Packet:
-    """What the controller sends back for the state ``x_k``.
-
-    Attributes
-    ----------
-    k : int
-        The transmission step.
-    inputs : ndarray, shape (l*, m)
-        ``u_k .. u_{k+l*-1}``, applied open loop.
-    next_comm_step : int
-        ``k + l*``: when the plant sends its state next.
-    status : str
-        ``"ok"``, or ``"outside_tube"`` when ``x_k`` is not in its tube ``X*_k``
-        (then ``l* = 1`` and the input steers back, see the module docstring).
-    predicted : ndarray, shape (l* + 1, n)
-        ``xhat_k .. xhat_{k+l*}`` (``xhat_k = x_k``).
-    violation : float
-        ``max_i (H_i x_k - b_i)`` over the rows of ``X*_k`` (best start sample):
-        ``<= 0`` inside the tube.
-    pair : int
-        Index into ``Schedule.pairs`` of the plan pair followed at ``k``.
-    step : int
-        Step inside that pair.
-    sample : int
-        Start sample (Remark 2) interpolated at ``k``; -1 when none contains ``x_k``.
-    reason : str or None
-        Why the status is not ``"ok"``.
-    """
-
-    k: int
-    inputs: np.ndarray
-    next_comm_step: int
-    status: str
-    predicted: np.ndarray
-    violation: float
-    pair: int
-    step: int
-    sample: int
-    reason: str | None = None
-
-    @property
-    def l_star(self) -> int:
-        """Steps until the next transmission (``>= 1``)."""
-        return self.next_comm_step - self.k
+__all__ = ["STATUS_OK", "STATUS_OUTSIDE", "Packet", "SelfTriggeredController"]
 
 
 class SelfTriggeredController:
@@ -145,9 +97,9 @@ class SelfTriggeredController:
         self._hW = {}  # id(H) -> h_W(H rows), for the fallback LP
         self.optimizer: PacketOptimizer | None = None
         if strategy == "optimized":
-            from .optimized import PacketOptimizer
+            from . import optimized  # imported here: HiGHS is loaded only by controllers that use it
 
-            self.optimizer = PacketOptimizer(self)
+            self.optimizer = optimized.PacketOptimizer(self)
 
     # ------------------------------------------------------------ construction helpers
     @classmethod

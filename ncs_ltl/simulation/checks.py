@@ -1,0 +1,285 @@
+"""The independent run check: a run's guarantees re-derived from the stored tubes and the scenario alone.
+
+:func:`verify_run` checks a run (any array of states, e.g. the ground truth
+recorded in a bag) against the abstraction and plan *without* the controller
+code: tube exits per step, obstacle hits, leaving the outer set, the trace
+(Definitions 1-2), its consistency with the plan's word, and Spot's verdict on
+the lasso formed by the run's trace and the plan's cycle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ..abstraction.system import Abstraction
+from ..config import Scenario
+from ..control.schedule import CONTAINMENT_TOL
+from ..errors import ControlError
+from ..geometry import Polytope, gauge_matrix
+from .loop import lasso_of
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class RunCheck:
+    """The guarantees of a run, re-checked from the tubes and the scenario alone.
+
+    Attributes
+    ----------
+    steps : int
+        Number of states checked (``x_0 .. x_{steps-1}``).
+    tube_exit_steps : tuple of int
+        Steps ``k`` with ``x_k`` outside every start sample of its tube ``X*_k``.
+    max_tube_violation : float
+        Largest ``max_i (H_i x_k - b_i)`` over the run (``<= 0``: always inside).
+    obstacle_hit_steps, outer_exit_steps : tuple of int
+        Steps inside an obstacle's interior / outside the outer set.
+    trace : tuple of str
+        The run's trace (Definitions 1-2: drop pi_0, collapse repeats), as region names.
+    letters_expected : int
+        Letters of the plan's word the schedule has completed by the last step.
+    trace_consistent : bool
+        The trace is a prefix of the plan's word and reaches ``letters_expected``.
+    trace_problem : str or None
+        Why it is not.
+    accepted : bool or None
+        Spot: does the run's trace, continued by the plan (the rest of its
+        prefix or of the current cycle pass, then the cycle forever; the cycle
+        alone when the trace has left the plan), satisfy the formula (None: no
+        formula given).
+    """
+
+    steps: int
+    tube_exit_steps: tuple[int, ...]
+    max_tube_violation: float
+    obstacle_hit_steps: tuple[int, ...]
+    outer_exit_steps: tuple[int, ...]
+    trace: tuple[str, ...]
+    letters_expected: int
+    trace_consistent: bool
+    trace_problem: str | None
+    accepted: bool | None
+
+    @property
+    def tube_exits(self) -> int:
+        return len(self.tube_exit_steps)
+
+    @property
+    def obstacle_hits(self) -> int:
+        return len(self.obstacle_hit_steps)
+
+    @property
+    def outer_exits(self) -> int:
+        return len(self.outer_exit_steps)
+
+    @property
+    def trace_violations(self) -> int:
+        """1 when the trace breaks the plan or the formula, else 0."""
+        return int(not self.trace_consistent or self.accepted is False)
+
+    @property
+    def ok(self) -> bool:
+        return (self.tube_exits == 0 and self.obstacle_hits == 0 and self.outer_exits == 0
+                and self.trace_violations == 0)
+
+
+def run_trace(states: ArrayLike, regions: Sequence[tuple[str, Polytope]], tol: float = 1e-9) -> tuple[str, ...]:
+    """The trace of a state trajectory (Definitions 1-2) as region names.
+
+    States in no region (label pi_0) are dropped and consecutive repeats
+    collapsed; a trajectory that stays in one region ends with that region.
+    """
+    X = np.atleast_2d(np.asarray(states, dtype=float))
+    label = np.full(X.shape[0], -1)
+    for i, (_, P) in enumerate(regions):
+        inside = np.all(X @ P.H.T <= P.b + tol, axis=1)
+        label[inside & (label < 0)] = i
+    trace: list[str] = []
+    for lab in label[label >= 0]:
+        name = regions[int(lab)][0]
+        if not trace or trace[-1] != name:
+            trace.append(name)
+    return tuple(trace)
+
+
+def plan_word(prefix: Sequence[str], cycle: Sequence[str], length: int) -> tuple[str, ...]:
+    """The first ``length`` letters of the collapsed word ``prefix (cycle)^omega``.
+
+    Consecutive repeats are collapsed (a final stay ``(R,)`` contributes ``R``
+    once), so this is the trace the plan promises.
+    """
+    out: list[str] = []
+    for r in prefix:
+        if not out or out[-1] != r:
+            out.append(r)
+    if len(set(cycle)) == 1:
+        if not out or out[-1] != cycle[0]:
+            out.append(cycle[0])
+        return tuple(out[:length])
+    i = 0
+    while len(out) < length:
+        r = cycle[i % len(cycle)]
+        if not out or out[-1] != r:
+            out.append(r)
+        i += 1
+    return tuple(out[:length])
+
+
+def _tube_sequence(scenario: Scenario, abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str],
+                   n_steps: int) -> list[list[tuple[FloatArray, FloatArray]]]:
+    """``X*_0 .. X*_{n_steps-1}`` by eq. optimal_polytopes, written out plainly from the stored tubes.
+
+    ``X*_0`` is the first pair's ``X_0``; each pair then contributes its
+    ``X_1 .. X_L`` (so ``X_L`` is the tube at the junction); a stay ``(R, R)``
+    contributes ``R`` once. Each entry lists one ``(H, b)`` per start sample.
+    """
+    Hz = gauge_matrix(scenario.Z)
+    word = list(prefix) + list(cycle)
+    pairs = [(word[i], word[i + 1]) for i in range(len(prefix))]
+    cyc = [(cycle[i], cycle[(i + 1) % len(cycle)]) for i in range(len(cycle))]
+    regions = {r.name: r.polytope for r in scenario.regions}
+
+    def tubes(pair: tuple[str, str]) -> list[list[tuple[FloatArray, FloatArray]]]:
+        a, b = pair
+        if a == b:
+            R = regions[a]
+            return [[(R.H, R.b)], [(R.H, R.b)]]
+        t = abstraction.transitions[pair]
+        return [[(Hz, s.eps[l] + Hz @ s.centers[l]) for s in t.samples] for l in range(t.L + 1)]
+
+    seq: list[list[tuple[FloatArray, FloatArray]]] = []
+    first = True
+    j = 0
+    while len(seq) < n_steps:
+        pair = pairs[j] if j < len(pairs) else cyc[(j - len(pairs)) % len(cyc)]
+        tl = tubes(pair)
+        if first:
+            seq.append(tl[0])
+            first = False
+        seq.extend(tl[1:])
+        j += 1
+    return seq[:n_steps]
+
+
+def _letters_expected(abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str], last_k: int) -> int:
+    word = list(prefix) + list(cycle)
+    pairs = [(word[i], word[i + 1]) for i in range(len(prefix))]
+    cyc = [(cycle[i], cycle[(i + 1) % len(cycle)]) for i in range(len(cycle))]
+    count, t, j = 1, 0, 0
+    while True:
+        a, b = pairs[j] if j < len(pairs) else cyc[(j - len(pairs)) % len(cyc)]
+        if a == b:
+            if j >= len(pairs) and len(cyc) == 1:
+                return count  # the final stay adds no letter
+            t += 1
+            if t > last_k:
+                return count
+        else:
+            t += abstraction.transitions[(a, b)].L
+            if t > last_k:
+                return count
+            count += 1
+        j += 1
+
+
+def _continuation(prefix: Sequence[str], cycle: Sequence[str], trace: Sequence[str]) -> tuple[str, ...]:
+    """What the plan still has to visit before its cycle starts again, after a run's ``trace``.
+
+    When the trace is a prefix of the plan's word, the rest of the prefix (or
+    of the current pass through the cycle), so that ``trace + continuation +
+    cycle^omega`` is the word the run is on; otherwise nothing (the lasso is
+    the trace followed by the cycle).
+    """
+    head = [r for i, r in enumerate(prefix) if i == 0 or prefix[i - 1] != r]  # the collapsed prefix
+    word = plan_word(prefix, cycle, len(trace))
+    if tuple(trace) != word[:len(trace)]:
+        return ()
+    n = len(trace)
+    if n <= len(head):
+        return tuple(head[n:])
+    if len(set(cycle)) == 1:
+        return ()
+    # letters of the cycle already read in the current pass (the collapsed word repeats the cycle exactly,
+    # except that its first letter merges into the prefix's last when they are equal)
+    start = len(head) - (1 if head and head[-1] == cycle[0] else 0)
+    done = (n - start) % len(cycle)
+    return tuple(cycle[done:]) if done else ()
+
+
+def verify_run(scenario: Scenario, abstraction: Abstraction, plan: Any, formula: str | None,
+               states: ArrayLike, *, tol: float = CONTAINMENT_TOL) -> RunCheck:
+    """Check a run ``x_0 .. x_{N-1}`` against the plan's tubes, the workspace and the formula.
+
+    Independent of the controller: it re-derives the tube sequence from the
+    stored tubes with plain numpy and uses only the scenario's polytopes and
+    Spot (through :func:`ncs_ltl.planning.ltl.accepts`).
+
+    Parameters
+    ----------
+    scenario, abstraction
+    plan : planning.Plan or (prefix, cycle)
+    formula : str or None
+        The LTL formula the plan was made for; ``None`` skips Spot's check.
+    states : array_like, shape (N, n)
+        The states from ``k = 0`` on (simulated, or the ground truth recorded in a bag).
+    tol : float
+        Slack of the tube and workspace tests (state units).
+    """
+    X = np.asarray(states, dtype=float)
+    if X.ndim != 2 or X.shape[1] != scenario.n or X.shape[0] == 0:
+        raise ControlError(f"states: expected an array of shape (N, {scenario.n}), got {X.shape}")
+    if not np.all(np.isfinite(X)):
+        raise ControlError("states: contains NaN or infinite values")
+    prefix, cycle = lasso_of(plan)
+    for r in prefix + cycle:
+        if r not in abstraction.states:
+            raise ControlError(f"plan: region {r!r} is not a state of the abstraction")
+    word_pairs = [(a, b) for a, b in zip(prefix + cycle, (prefix + cycle)[1:]) if a != b]
+    word_pairs += [(cycle[-1], cycle[0])] if cycle[-1] != cycle[0] else []
+    for p in word_pairs:
+        if p not in abstraction.transitions or not abstraction.transitions[p].exists:
+            raise ControlError(f"plan: needs the transition {p[0]} -> {p[1]}, which the abstraction does not have")
+    N = X.shape[0]
+
+    # Tube containment, step by step (any start sample of Remark 2 will do).
+    tubes = _tube_sequence(scenario, abstraction, prefix, cycle, N)
+    viol = np.array([min(float(np.max(H @ x - b)) for H, b in cands) for x, cands in zip(X, tubes)])
+    tube_exits = tuple(int(k) for k in np.flatnonzero(viol > tol))
+
+    hits = np.zeros(N, dtype=bool)
+    for o in scenario.obstacles:
+        hits |= np.all(X @ o.polytope.H.T < o.polytope.b - tol, axis=1)  # strictly inside
+    outer = np.any(X @ scenario.outer.H.T > scenario.outer.b + tol, axis=1)
+
+    regions = [(r.name, r.polytope) for r in scenario.regions]
+    trace = run_trace(X, regions)
+    expected = _letters_expected(abstraction, prefix, cycle, N - 1)
+    word = plan_word(prefix, cycle, max(len(trace), expected))
+    problem = None
+    for i, r in enumerate(trace):
+        if i >= len(word) or word[i] != r:
+            problem = (f"letter {i} of the run's trace is {r}, the plan's word has "
+                       f"{word[i] if i < len(word) else 'nothing more'}")
+            break
+    if problem is None and len(trace) < expected:
+        problem = (f"the run's trace has {len(trace)} letters, but the plan had reached "
+                   f"{expected} ({' '.join(word[:expected])}) by step {N - 1}")
+
+    accepted = None
+    if formula is not None:
+        from ..planning.ltl import accepts
+
+        labels = abstraction.labels
+        lasso = [labels[r] for r in trace + _continuation(prefix, cycle, trace)]
+        accepted = bool(accepts(formula, lasso, [labels[r] for r in cycle], scenario.propositions))
+    return RunCheck(
+        steps=N, tube_exit_steps=tube_exits, max_tube_violation=float(viol.max()),
+        obstacle_hit_steps=tuple(int(k) for k in np.flatnonzero(hits)),
+        outer_exit_steps=tuple(int(k) for k in np.flatnonzero(outer)), trace=trace, letters_expected=expected,
+        trace_consistent=problem is None, trace_problem=problem, accepted=accepted,
+    )
