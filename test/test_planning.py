@@ -1,8 +1,9 @@
-"""High-level planning (issue 3): LTL -> Büchi -> product -> shortest lasso.
+"""High-level planning (issues 3 and 8): LTL -> Büchi -> product -> least-cost lasso.
 
 Every plan is re-checked independently of the planner: its word is fed to Spot
 (:func:`ncs_ltl.planning.accepts`, parse_word + intersection), its transitions
-are looked up in ``delta``, and its length is compared with a brute-force
+are looked up in ``delta``, and its length (``cost="hops"``) or its (cycle
+cost, prefix cost) under edge weights is compared with a brute-force
 enumeration of lassos that never touches the product search.
 """
 
@@ -20,7 +21,7 @@ import spot
 from ncs_ltl import cli
 from ncs_ltl.abstraction.system import Abstraction, SelfLoop, Transition, load_abstraction, save_abstraction
 from ncs_ltl.errors import PlanningError
-from ncs_ltl.planning import Plan, accepts, check_formula, plan
+from ncs_ltl.planning import COSTS, Plan, accepts, check_formula, plan
 from ncs_ltl.transition_system import TransitionSystem
 
 PHI1 = "G(F p1 & F p2 & F p3 & F p4)"
@@ -64,23 +65,34 @@ def check_plan(ts: TransitionSystem, formula: str, p: Plan) -> None:
     assert p.cycle_propositions == tuple(g[s] for s in p.cycle)
 
 
-def brute_force_length(ts: TransitionSystem, formula: str, bound: int) -> int | None:
-    """Fewest symbols of a lasso accepted by Spot, enumerating every lasso up to ``bound``."""
-    g, props = ts.labels, ts.propositions
-    verdict: dict[tuple, bool] = {}
+def lassos(ts: TransitionSystem, bound: int):
+    """Every lasso of at most ``bound`` symbols, shortest first, as ``(prefix, cycle)``."""
     for total in range(1, bound + 1):
         for rest in itertools.product(ts.states, repeat=total - 1):
             path = (ts.init,) + rest
             for k in range(total):
-                prefix, cycle = path[:k], path[k:]
-                if not is_lasso_of(ts, prefix, cycle):
-                    continue
-                word = (tuple(g[s] for s in prefix), tuple(g[s] for s in cycle))
-                if word not in verdict:
-                    verdict[word] = accepts(formula, word[0], word[1], props)
-                if verdict[word]:
-                    return total
-    return None
+                if is_lasso_of(ts, path[:k], path[k:]):
+                    yield path[:k], path[k:]
+
+
+class SpotVerdicts:
+    """Spot's word acceptance (:func:`accepts`), remembered per word of labels."""
+
+    def __init__(self, ts: TransitionSystem, formula: str) -> None:
+        self.ts, self.formula, self.seen = ts, formula, {}
+
+    def __call__(self, prefix, cycle) -> bool:
+        g = self.ts.labels
+        word = (tuple(g[s] for s in prefix), tuple(g[s] for s in cycle))
+        if word not in self.seen:
+            self.seen[word] = accepts(self.formula, word[0], word[1], self.ts.propositions)
+        return self.seen[word]
+
+
+def brute_force_length(ts: TransitionSystem, formula: str, bound: int) -> int | None:
+    """Fewest symbols of a lasso accepted by Spot, enumerating every lasso up to ``bound``."""
+    ok = SpotVerdicts(ts, formula)
+    return next((len(p) + len(c) for p, c in lassos(ts, bound) if ok(p, c)), None)
 
 
 # ---------------------------------------------------------------- the paper
@@ -121,7 +133,7 @@ def test_plan_is_frozen_and_serialises(example):
 def test_plan_accepts_an_abstraction(tmp_path):
     path = save_example_abstraction(tmp_path / "ab.json", drop={("R3", "R4")})
     ab = load_abstraction(path)
-    p = plan(ab, PHI3)
+    p = plan(ab, PHI3, "hops")
     ts = ab.transition_system()
     check_plan(ts, PHI3, p)
     assert ("R3", "R4") not in p.pairs
@@ -215,6 +227,130 @@ def test_self_loop_only_as_final_stay():
     assert p.cycle == ("R1", "R2", "R3") and p.length == brute_force_length(ts, formula, 4)
 
 
+# ------------------------------------------------------ weighted plans (issue 8)
+def lasso_costs(weights, prefix, cycle) -> tuple[float, float]:
+    """(cycle cost, prefix cost) of a lasso, straight from the definition."""
+    w = tuple(prefix) + tuple(cycle)
+    pre = sum(weights[(a, b)] for a, b in zip(w[:len(prefix)], w[1:len(prefix) + 1]))
+    cyc = tuple(cycle) + (cycle[0],)
+    return sum(weights[(a, b)] for a, b in zip(cyc[:-1], cyc[1:])), pre
+
+
+def brute_force_cheapest(ts: TransitionSystem, formula: str, weights, bound: int):
+    """Least (cycle cost, prefix cost) of a lasso accepted by Spot, over every lasso of at most ``bound`` symbols."""
+    ok = SpotVerdicts(ts, formula)
+    best = None
+    for prefix, cycle in lassos(ts, bound):
+        key = lasso_costs(weights, prefix, cycle)
+        if (best is None or key < best[0]) and ok(prefix, cycle):
+            best = (key, prefix, cycle)
+    return best
+
+
+def random_weights(rng: random.Random, ts: TransitionSystem) -> dict:
+    """Integer weights 1..7 (a stay 1..3): long cheap cycles and short dear ones both occur."""
+    return {(a, b): rng.randint(1, 3) if a == b else rng.randint(1, 7) for a, b in ts.edges}
+
+
+def test_weighted_minimality_against_brute_force():
+    """The least cycle cost, then the least prefix cost, against every lasso up to 6 symbols (Spot decides)."""
+    props = ["p1", "p2", "p3"]
+    rng = random.Random(8)
+    bound = 6
+    formulas = random_formulas(50, props, seed=23)
+    compared = planned = differs = 0
+    for formula in formulas:
+        for _ in range(2):
+            ts = random_ts(rng, props)
+            if set(ts.propositions) != set(props + ["q"]):
+                ts = make_ts(ts.states + ("Rq",), {**ts.labels, "Rq": "q"}, ts.init, ts.edges)
+            weights = random_weights(rng, ts)
+            brute = brute_force_cheapest(ts, formula, weights, bound)
+            try:
+                p = plan(ts, formula, weights)
+            except PlanningError as exc:
+                assert "no plan" in str(exc), str(exc)
+                assert brute is None, (formula, ts, brute)
+                compared += 1
+                continue
+            check_plan(ts, formula, p)
+            planned += 1
+            key = lasso_costs(weights, p.prefix, p.cycle)
+            assert key == (p.cycle_cost, p.prefix_cost) and p.cost == "custom"
+            assert brute is not None, (formula, ts, p.word())  # some accepted lasso exists within the bound?
+            # nothing the enumeration finds beats the plan; when the plan is short enough to be enumerated,
+            # it is the enumeration's best
+            assert key <= brute[0], (formula, ts, weights, p.word(), key, brute)
+            if p.length <= bound:
+                assert key == brute[0], (formula, ts, weights, p.word(), key, brute)
+            differs += key != lasso_costs(weights, *_hop_plan(ts, formula))
+            compared += 1
+    assert compared == 2 * len(formulas) and planned >= 40 and differs >= 10, (compared, planned, differs)
+
+
+def _hop_plan(ts, formula):
+    p = plan(ts, formula, "hops")
+    return p.prefix, p.cycle
+
+
+def test_weighted_plan_counts_one_lap_of_the_cycle():
+    """The automaton needs two laps of (R1 R2) before its state repeats: the cycle still costs one lap."""
+    states = ("R1", "R2")
+    ts = make_ts(states, {"R1": "p1", "R2": "p2"}, "R1", [("R1", "R2"), ("R2", "R1")])
+    formula = "F(p1 & F(p2 & F(p1 & F p2)))"
+    weights = {("R1", "R2"): 5, ("R2", "R1"): 7}
+    p = plan(ts, formula, weights)
+    check_plan(ts, formula, p)
+    assert p.prefix == () and p.cycle == ("R1", "R2") and (p.cycle_cost, p.prefix_cost) == (12, 0)
+    assert brute_force_cheapest(ts, formula, weights, 6)[0] == (12, 0)
+    # with a cheap stay in R2 the cycle comes first: the stay wins, with the prefix that meets the formula
+    ts = make_ts(states, ts.labels, "R1", set(ts.edges) | {("R2", "R2")})
+    p = plan(ts, formula, {**weights, ("R2", "R2"): 1})
+    check_plan(ts, formula, p)
+    assert p.prefix == ("R1", "R2", "R1") and p.cycle == ("R2",) and (p.cycle_cost, p.prefix_cost) == (1, 17)
+
+
+def test_cycle_cost_comes_before_prefix_cost():
+    """A dear way into a cheap cycle beats a cheap way into a dear one (the cycle is paid every lap)."""
+    ts = make_ts(("R1", "R2", "R3"), {"R1": "p1", "R2": "p2", "R3": "p3"}, "R1",
+                 [("R1", "R2"), ("R2", "R1"), ("R1", "R3"), ("R3", "R1"), ("R2", "R3"), ("R3", "R2")])
+    formula = "G F p2 & G F p3"
+    weights = {("R1", "R2"): 1, ("R2", "R1"): 1, ("R1", "R3"): 1, ("R3", "R1"): 1, ("R2", "R3"): 9,
+               ("R3", "R2"): 1}
+    p = plan(ts, formula, weights)
+    check_plan(ts, formula, p)
+    # (R2 R3) costs 10 a lap; (R3 R2 R1)... costs 3; hops alone takes a 2-region cycle
+    assert (p.cycle_cost, p.prefix_cost) == brute_force_cheapest(ts, formula, weights, 6)[0] == (3, 0)
+    assert len(plan(ts, formula, "hops").cycle) == 2
+
+
+def test_steps_and_transmissions_costs_on_a_stored_abstraction(tmp_path):
+    ab = load_abstraction(save_example_abstraction(tmp_path / "ab.json"))
+    ts = ab.transition_system()
+    for cost, per_edge in (("steps", FILE_L), ("transmissions", FILE_TX)):
+        p = plan(ab, PHI1, cost)
+        check_plan(ts, PHI1, p)
+        assert p.cost == cost and p.cycle == ("R2", "R3", "R4", "R1")
+        assert p.cycle_cost == sum(per_edge.values())
+    assert plan(ab, PHI1).cost == "transmissions"  # the default on an abstraction
+    stay = plan(ab, PHI3, "transmissions")
+    assert stay.cycle == ("R4",) and stay.cycle_cost == pytest.approx(1 / 3) and stay.prefix_cost == 10 + 10
+    assert plan(ts, PHI1).cost == "hops"  # a bare transition system has no costs
+    with pytest.raises(PlanningError, match="needs an abstraction"):
+        plan(ts, PHI1, "steps")
+    for bad in ("", "Steps", 3, "fuel"):
+        with pytest.raises(PlanningError, match="cost: expected one of hops, steps, transmissions"):
+            plan(ab, PHI1, bad)  # type: ignore[arg-type]
+    for w in (0, -1, float("nan"), float("inf"), "1"):
+        weights = {e: 1 for e in ts.edges}
+        weights[("R1", "R2")] = w
+        with pytest.raises(PlanningError, match="R1->R2 must be a finite positive number"):
+            plan(ts, PHI1, weights)
+    with pytest.raises(PlanningError, match="no weight for the transition"):
+        plan(ts, PHI1, {("R1", "R2"): 1})
+    assert COSTS == ("hops", "steps", "transmissions")
+
+
 # ------------------------------------------------------ missing transitions
 def test_missing_transition_is_avoided(example):
     edges = set(example.edges) - {("R3", "R4")}
@@ -292,11 +428,23 @@ def test_accepts_writes_full_assignments():
 
 
 # --------------------------------------------------------------------- CLI
-def save_example_abstraction(path, drop=frozenset()):
-    """An abstraction file with the example's transition system (no tubes: planning needs none)."""
-    trans = {(a, b): Transition(a, b, (a, b) not in drop, None if (a, b) not in drop else "test", 0, ())
+#: Stored costs of the example-like file below: cheap one way round (R1 R2 R3 R4), dear the other.
+FILE_L = {("R1", "R2"): 100, ("R2", "R3"): 100, ("R3", "R4"): 100, ("R4", "R1"): 100}
+FILE_TX = {("R1", "R2"): 10, ("R2", "R3"): 10, ("R3", "R4"): 10, ("R4", "R1"): 10}
+
+
+def save_example_abstraction(path, drop=frozenset(), stored_costs=True):
+    """An abstraction file with the example's transition system (no tubes: planning needs none).
+
+    Its transitions have ``L`` (from FILE_L, else 300) and, with ``stored_costs``, a stored
+    ``transmissions_lower_bound`` (from FILE_TX, else 50; a stay 1/3 per step).
+    """
+    trans = {(a, b): Transition(a, b, (a, b) not in drop, None if (a, b) not in drop else "test",
+                                FILE_L.get((a, b), 300), (),
+                                transmissions_lower_bound=FILE_TX.get((a, b), 50) if stored_costs else None)
              for a in REGIONS for b in REGIONS if a != b}
-    loops = {r: SelfLoop(r, (r, r) not in drop, None, np.zeros((0, 2)), np.zeros((0, 2))) for r in REGIONS}
+    loops = {r: SelfLoop(r, (r, r) not in drop, None, np.zeros((0, 2)), np.zeros((0, 2)),
+                         1 / 3 if stored_costs else None) for r in REGIONS}
     ab = Abstraction("0" * 64, {}, np.eye(2), np.eye(2), np.zeros((4, 2)), REGIONS,
                      {r: "p" + r[1] for r in REGIONS}, "R2", trans, loops)
     return save_abstraction(ab, path)
@@ -304,12 +452,12 @@ def save_example_abstraction(path, drop=frozenset()):
 
 def test_cli_plan_prints_the_plan(tmp_path, capsys):
     path = save_example_abstraction(tmp_path / "ab.json")
-    assert cli.main(["plan", str(path), "--spec", PHI3]) == 0
+    assert cli.main(["plan", str(path), "--spec", PHI3, "--cost", "hops"]) == 0
     out = capsys.readouterr().out
     assert "R2 R3 (R4)^w" in out and "p2 p3" in out and "automaton" in out and "3 symbols" in out
-    assert cli.main(["plan", str(path), "--spec", PHI1, "--json"]) == 0
+    assert cli.main(["plan", str(path), "--spec", PHI1, "--json", "--cost", "hops"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["length"] == 4 and d["automaton"]["states"] == 1
+    assert d["length"] == 4 and d["automaton"]["states"] == 1 and d["cost"]["name"] == "hops"
     ts = load_abstraction(path).transition_system()
     assert is_lasso_of(ts, d["prefix"], d["cycle"])
     assert accepts(PHI1, d["prefix_propositions"], d["cycle_propositions"], ts.propositions)
@@ -323,10 +471,36 @@ def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys, spec):
     assert err.startswith("ncs-ltl: error: ") and err.count("\n") == 1
 
 
+def test_cli_plan_accepts_paper_formula_names_and_costs(tmp_path, capsys):
+    """phi1/phi2/phi3 name the paper's formulas here too; --cost picks what is least (default transmissions)."""
+    path = save_example_abstraction(tmp_path / "ab.json")
+    assert cli.main(["plan", str(path), "--spec", "phi1", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["formula"] == PHI1 and d["cost"] == {"name": "transmissions", "cycle": 40, "prefix": 0}
+    assert d["cycle"] == ["R2", "R3", "R4", "R1"]  # the cheap direction (FILE_TX)
+    assert cli.main(["plan", str(path), "--spec", "phi3", "--cost", "steps"]) == 0
+    out = capsys.readouterr().out
+    assert "R2 R3 (R4)^w" in out and "cost" in out and "steps" in out
+    old = save_example_abstraction(tmp_path / "old.json", stored_costs=False)
+    assert cli.main(["plan", str(old), "--spec", "phi1"]) == 2
+    err = capsys.readouterr().err
+    assert "stores no transmission costs" in err and err.count("\n") == 1
+    assert cli.main(["plan", str(old), "--spec", "phi1", "--cost", "steps", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["cost"] == {"name": "steps", "cycle": 400, "prefix": 0}
+
+
+@pytest.mark.parametrize("cost", ["", "energy", "Hops", " "])
+def test_cli_bad_cost_is_one_line_exit_2(tmp_path, capsys, cost):
+    path = save_example_abstraction(tmp_path / "ab.json")
+    assert cli.main(["plan", str(path), "--spec", "phi1", "--cost", cost]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ncs-ltl: error: cost: expected one of hops, steps, transmissions") and err.count("\n") == 1
+
+
 def test_cli_no_plan_and_missing_file(tmp_path, capsys):
     path = save_example_abstraction(tmp_path / "ab.json", drop={("R3", "R4"), ("R4", "R4"), ("R1", "R4"),
                                                                ("R2", "R4")})
-    assert cli.main(["plan", str(path), "--spec", PHI3]) == 2
+    assert cli.main(["plan", str(path), "--spec", PHI3, "--cost", "hops"]) == 2
     err = capsys.readouterr().err
     assert "no plan" in err and err.count("\n") == 1
     assert cli.main(["plan", str(tmp_path / "nope.json"), "--spec", PHI3]) == 2
@@ -336,7 +510,7 @@ def test_cli_no_plan_and_missing_file(tmp_path, capsys):
 @pytest.mark.parametrize("formula", [PHI1, PHI2, PHI3])
 def test_cli_on_the_built_example_abstraction(paper_abstraction_path, capsys, formula):
     """The three formulas over the abstraction the pipeline really builds (session fixture)."""
-    assert cli.main(["plan", str(paper_abstraction_path), "--spec", formula, "--json"]) == 0
+    assert cli.main(["plan", str(paper_abstraction_path), "--spec", formula, "--json", "--cost", "hops"]) == 0
     d = json.loads(capsys.readouterr().out)
     ts = load_abstraction(paper_abstraction_path).transition_system()
     assert is_lasso_of(ts, d["prefix"], d["cycle"])

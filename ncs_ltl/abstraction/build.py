@@ -35,6 +35,7 @@ import numpy as np
 
 from ..config import Region, Scenario
 from ..geometry import gauge_matrix
+from .costs import attach_costs
 from .invariance import self_loops
 from .system import Abstraction, Transition, TubeSample
 from .trajectory import (
@@ -126,6 +127,7 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> A
         loops[name] = loop
         tick(f"{name}->{name}")
 
+    transitions, loops = attach_costs(scenario, transitions, loops)  # costs.py: sends to cross each one
     return Abstraction(
         scenario_digest=scenario.digest,
         scenario_raw=scenario.raw,

@@ -22,7 +22,10 @@ every claim of the file is checked:
   every obstacle and every other region), ``terminal`` (the last tube's vertices
   lie in ``R_j``), ``D1`` and ``D2``;
 - for each self-loop: ``vertex_inputs_in_U`` and ``invariance``
-  (``A v + B u_v in R_i - W`` for every vertex ``v`` of ``R_i``).
+  (``A v + B u_v in R_i - W`` for every vertex ``v`` of ``R_i``);
+- ``cost`` for each transition and self-loop: the stored
+  ``transmissions_lower_bound`` is what its tubes give (abstraction/costs.py),
+  recomputed here by other means (see :func:`_check_costs`).
 
 How the set tests are decided: containment of a polytope in a convex set is a
 vertex test (exact). Disjointness of a tube and a polytope is shown by a
@@ -350,6 +353,8 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
             add(f"{label} invariance", worst >= -TOL,
                 f"A v + B u_v in {name} - W for every vertex (worst slack {worst:.3g})")
 
+    _check_costs(trans, loops, names, A, W, Z, regions, int(raw.get("horizon", 10)), add)  # costs.py's field
+
 
 def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add) -> None:
     n, m = B.shape
@@ -446,3 +451,96 @@ def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, region
     add(f"{label} D1", bool(covered.all()),
         f"cover of {src} by {len(init_tubes)} initial tubes, sampled: {Ri.V.shape[0]} vertices and "
         f"{G.shape[0]} grid points, {int((~covered).sum())} uncovered")
+
+
+# ---------------------------------------------------------------- stored transmission costs (abstraction/costs.py)
+def _centred_fit(H: np.ndarray, s: np.ndarray) -> float:
+    """``min_y max_i (H_i y + s_i)``, numpy only: by LP duality the largest ``lam . s`` over the vertices of
+    ``{lam >= 0, sum lam = 1, H^T lam = 0}``, enumerated as bases of n + 1 rows (the builder solves the LP)."""
+    k, n = H.shape
+    M = np.vstack([H.T, np.ones((1, k))])
+    rhs = np.zeros(n + 1)
+    rhs[-1] = 1.0
+    best = -np.inf
+    for idx in itertools.combinations(range(k), n + 1):
+        Mj = M[:, list(idx)]
+        if abs(np.linalg.det(Mj)) < 1e-12:
+            continue
+        lam = np.linalg.solve(Mj, rhs)
+        if np.all(lam >= -1e-12):
+            best = max(best, float(lam @ s[list(idx)]))
+    return best
+
+
+def _sends(fit: np.ndarray, horizon: int, send_at_end: bool) -> int:
+    """Fewest sends over steps 0..N with a send at 0 (and at N when ``send_at_end``), by forward relaxation."""
+    N = fit.shape[0] - 1
+    best = np.full(N + 1, 1 << 30)
+    best[0] = 1
+    for k in range(N):  # best[k]: fewest sends in [0, k] ending with a send at k
+        for l in range(1, horizon + 1):
+            if k + l > N:
+                if not send_at_end:
+                    best[N] = min(best[N], best[k])  # silent through the end
+                break
+            if fit[k + l] < l:
+                break
+            best[k + l] = min(best[k + l], best[k] + 1)
+    return int(best[N])
+
+
+def _check_costs(trans, loops, names, A, W, Z, regions, horizon, add) -> None:
+    """Each stored ``transmissions_lower_bound`` against the value its tubes give (see abstraction/costs.py).
+
+    ``fit_l`` = the largest ``j <= H`` such that ``W_j`` fits, centred at the best point, in tube ``l`` of
+    some start sample (at least 1); a transition's cost is the fewest sends at its steps ``0 .. L-1`` given
+    a send at step 0 and one at ``L``; a self-loop's is ``1 / l`` for the region's longest such silence ``l``.
+    The stored value must lie between the results with the fit test relaxed and tightened by ``COST_TOL``
+    (the builder's LPs are solved to about that tolerance).
+    """
+    Hz = Z.H / Z.b[:, None]
+
+    def reach(D: np.ndarray) -> np.ndarray:  # S[j, i] = h_{W_j}(D_i), j = 0..H
+        S = np.zeros((horizon + 1, D.shape[0]))
+        Dj = D.copy()
+        for j in range(1, horizon + 1):
+            S[j] = S[j - 1] + W.support(Dj)
+            Dj = Dj @ A
+        return S
+
+    Sz = reach(Hz)
+    e = np.array([_centred_fit(Hz, Sz[j]) for j in range(1, horizon + 1)])
+    for (src, dst), t in sorted(trans.items(), key=lambda kv: (names.index(kv[0][0]), names.index(kv[0][1]))):
+        if not t["exists"] or not t["samples"]:
+            continue
+        stored = t.get("transmissions_lower_bound")
+        got = []
+        for tol in (COST_TOL, -COST_TOL):
+            fits = [np.maximum(np.cumprod(np.asarray(s["eps"], dtype=float)[:, None] >= e[None, :] - tol,
+                                          axis=1).sum(axis=1), 1) for s in t["samples"]]
+            got.append(_sends(np.max(np.stack(fits), axis=0), horizon, True) - 1)
+        ok = stored is not None and got[0] <= stored <= got[1]
+        add(f"{src}->{dst} cost", ok, f"transmissions_lower_bound {stored} = fewest sends on its tubes "
+            f"(H = {horizon}), recomputed {got[0]}" + ("" if got[0] == got[1] else f"..{got[1]}"))
+    for name in names:
+        s = loops.get(name)
+        if s is None or not s["exists"]:
+            continue
+        R = regions[name]
+        S = reach(R.H)
+        got = []
+        for tol in (COST_TOL, -COST_TOL):
+            silence = 1
+            for j in range(1, horizon + 1):
+                if _centred_fit(R.H, S[j] - R.b) > tol:
+                    break
+                silence = j
+            got.append(1.0 / silence)
+        stored = s.get("transmissions_lower_bound")
+        ok = stored is not None and got[0] - 1e-12 <= float(stored) <= got[1] + 1e-12
+        add(f"{name}->{name} cost", ok, f"transmissions_lower_bound {stored} = 1 / the longest silence in {name} "
+            f"(H = {horizon}), recomputed {got[0]:.6g}")
+
+
+#: Slack of the recomputed fit test (state units), both ways.
+COST_TOL = 1e-7

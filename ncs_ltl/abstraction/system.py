@@ -20,6 +20,8 @@ File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/1"``)::
               "route": [[...]] (r, n), "margins": [...] (L,) } ] }, ... ],
       "self_loops": [ {"region": "R1", "exists": true, "reason": null,
                        "vertices": [[...]] (q, n), "vertex_inputs": [[...]] (q, m)} ],
+      # and in every transition and self-loop entry (abstraction/costs.py):
+      "transmissions_lower_bound": 7,                  # int (a transition) or float (a self-loop), or null
       "seed": 0, "package_version": "0.1.0"
     }
 
@@ -33,6 +35,14 @@ its reason. Floats are written with
 ``repr`` precision, so a save/load round trip is exact. Timings are not stored
 (they live on the in-memory objects only), so that the same scenario and seed
 give the same file byte for byte.
+
+``transmissions_lower_bound`` (:mod:`ncs_ltl.abstraction.costs`): for a
+transition, an int, the fewest sends any scheme with the scenario's horizon
+``H`` needs at steps ``0 .. L-1`` of its tubes (a send at entry, silence up to
+``X_L``); for a self-loop, a float, ``1 / l`` sends per step of a stay, with
+``l <= H`` the region's longest silence; null when the entry does not exist
+(or the file predates the field). The planner's ``cost="transmissions"`` reads
+it; the certificate recomputes it.
 """
 
 from __future__ import annotations
@@ -96,6 +106,7 @@ class Transition:
     samples: tuple[TubeSample, ...]
     checks: dict[str, Any] = field(default_factory=dict)
     time_s: float = 0.0
+    transmissions_lower_bound: int | None = None  # abstraction/costs.py
 
 
 @dataclass(frozen=True, eq=False)
@@ -107,6 +118,7 @@ class SelfLoop:
     reason: str | None
     vertices: np.ndarray  # (q, n)
     vertex_inputs: np.ndarray  # (q, m)
+    transmissions_lower_bound: float | None = None  # abstraction/costs.py: sends per step of a stay
 
 
 @dataclass(frozen=True, eq=False)
@@ -169,12 +181,14 @@ def to_json_dict(ab: Abstraction) -> dict:
                     }
                     for s in t.samples
                 ],
+                "transmissions_lower_bound": t.transmissions_lower_bound,
             }
             for t in ab.transitions.values()
         ],
         "self_loops": [
             {"region": s.region, "exists": s.exists, "reason": s.reason,
-             "vertices": _arr(s.vertices), "vertex_inputs": _arr(s.vertex_inputs)}
+             "vertices": _arr(s.vertices), "vertex_inputs": _arr(s.vertex_inputs),
+             "transmissions_lower_bound": s.transmissions_lower_bound}
             for s in ab.self_loops.values()
         ],
         "seed": ab.seed,
@@ -223,9 +237,11 @@ def from_json_dict(d: Any) -> Abstraction:
             )
             transitions[(t["source"], t["target"])] = Transition(
                 t["source"], t["target"], bool(t["exists"]), t["reason"], int(t["L"]), samples,
-                dict(t["checks"]), float(t.get("time_s", 0.0)))
+                dict(t["checks"]), float(t.get("time_s", 0.0)),
+                transmissions_lower_bound=_cost(t.get("transmissions_lower_bound"), int))
         loops = {
-            s["region"]: SelfLoop(s["region"], bool(s["exists"]), s["reason"], f(s["vertices"]), f(s["vertex_inputs"]))
+            s["region"]: SelfLoop(s["region"], bool(s["exists"]), s["reason"], f(s["vertices"]), f(s["vertex_inputs"]),
+                                  _cost(s.get("transmissions_lower_bound"), float))
             for s in d["self_loops"]
         }
         return Abstraction(
@@ -237,3 +253,8 @@ def from_json_dict(d: Any) -> Abstraction:
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise AbstractionError(f"abstraction file is incomplete or malformed ({type(exc).__name__}: {exc})") from None
+
+
+def _cost(value: Any, kind: type) -> Any:
+    """A stored ``transmissions_lower_bound`` (None when absent); abstraction/costs.py."""
+    return None if value is None else kind(value)

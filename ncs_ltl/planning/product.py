@@ -1,4 +1,4 @@
-"""The shortest plan: an accepting lasso of the transition system (Section V.A).
+"""The plan: an accepting lasso of the transition system of least cost (Section V.A).
 
 The product of the transition system ``T`` with the formula's automaton ``A``
 has states ``(s, q)`` and edges ``(s, q) -> (s2, q2)`` when ``(s, s2)`` is in
@@ -9,28 +9,43 @@ has states ``(s, q)`` and edges ``(s, q) -> (s2, q2)`` when ``(s, s2)`` is in
 A plan is a lasso ``prefix (cycle)^omega`` of regions that starts at
 ``s_init``, follows ``delta``, never repeats a region consecutively, and ends
 either in a cycle of at least two regions or in a final stay (a cycle of one
-region, through its self-loop). Its length is ``len(prefix) + len(cycle)``,
-the number of symbols of the paper; :func:`plan` returns one of least length.
+region, through its self-loop). What is least (:func:`plan`'s ``cost``):
 
-Why not the shortest lasso of the product itself: the run of ``A`` on
+- ``hops``: its length ``len(prefix) + len(cycle)``, the number of symbols of
+  the paper (:func:`shortest_lasso`);
+- a weight per edge (``steps``: the transitions' ``L``; ``transmissions``: the
+  fewest sends to cross each, stored in the abstraction): first the cost of
+  the cycle, ``w(v0, v1) + ... + w(v_{c-1}, v0)`` (a stay ``(R)``: ``w(R, R)``),
+  which is paid on every lap, then the cost of the prefix,
+  ``w(u0, u1) + ... + w(u_{p-1}, v0)``, paid once (:func:`cheapest_lasso`).
+
+Why not the least lasso of the product itself: the run of ``A`` on
 ``u v^omega`` may need several laps of ``v`` before its states repeat (on the
 cycle ``(R1 R2)^omega``, ``F(p1 & F(p2 & F(p1 & F p2)))`` meets one ``p1 ... p2``
 per lap), so the shortest product lasso can be longer, in regions, than the
 shortest plan (there: ``R1 R2 R1 (R2)^omega``, 4 symbols, against
-``(R1 R2)^omega``, 2). The search here is exact in regions:
+``(R1 R2)^omega``, 2), and a product cycle that goes round ``v`` twice costs
+twice one lap of ``v``. The search here is exact, in regions and in weights,
+because it searches the cycles of ``T`` and asks the automaton only whether
+``v^omega`` is accepted:
 
-- prefix: breadth-first search of the product without self-loop moves gives
-  ``D(v0, q)``, the fewest regions ``u`` that end next to ``v0`` (not at it)
-  with ``A`` in state ``q`` after reading ``u`` (``D(s_init, q_init) = 0``);
+- prefix: a least-cost search of the product without self-loop moves
+  (Dijkstra; with unit weights the order of a breadth-first search) gives
+  ``D(v0, q)``, the least cost of a prefix ``u`` that ends next to ``v0`` (not
+  at it) with ``A`` in state ``q`` after reading ``u`` (``D(s_init, q_init) = 0``);
 - cycle: a best-first search over cycles ``v = v0 v1 ... v_{c-1}`` of ``T``
   that tracks the relation ``R_v = {(q, q2, M)}``: a run of ``A`` reads ``v``
   from ``q`` to ``q2`` taking the acceptance sets ``M`` (maximal ``M`` only;
   ``q`` ranges over the automaton states reachable from the prefixes' ends).
   ``v^omega`` is accepted from ``q`` iff, in the graph of ``R_v`` over automaton
   states, ``q`` reaches a strongly connected component whose edges carry every
-  acceptance set. A lower bound (regions still needed to get back next to
-  ``v0``, and to read a letter for each acceptance set not yet seen) prunes the
-  search against the best ``D(v0, q) + c`` found so far.
+  acceptance set. Two paths that reach the same ``(v0, s, R_v)`` have the same
+  futures, so only the cheaper is kept. A lower bound (the least cost of
+  getting back to ``v0``, and one edge of at least the least weight for each
+  region still needed to read a letter of every acceptance set not yet seen)
+  prunes the search against the best plan found so far, compared as
+  ``(symbols,)`` or as ``(cycle cost, prefix cost)``; since every weight is
+  positive the search ends, and nothing it prunes could have been better.
 
 The search is exponential in the worst case (distinct relations ``R_v``); on
 the paper's formulas it generates a few dozen nodes, and
@@ -40,10 +55,11 @@ the paper's formulas it generates a few dozen nodes, and
 from __future__ import annotations
 
 import heapq
+import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Protocol, Sequence
+from typing import Any, Mapping, Protocol, Sequence
 
 from ..errors import PlanningError
 from ..transition_system import TransitionSystem
@@ -51,13 +67,14 @@ from .ltl import LetterAutomaton, translate
 
 INF = float("inf")
 
-__all__ = ["LassoSearch", "Plan", "complete_graph", "plan", "plan_with_automaton", "shortest_lasso"]
+__all__ = ["COSTS", "DEFAULT_COST", "LassoSearch", "Plan", "cheapest_lasso", "check_cost", "complete_graph",
+           "edge_weights", "plan", "plan_with_automaton", "shortest_lasso"]
 
 
 # ----------------------------------------------------------------- results
 @dataclass(frozen=True)
 class Plan:
-    """A shortest accepting plan ``prefix (cycle)^omega`` (the paper's ``s*_seq``).
+    """An accepting plan ``prefix (cycle)^omega`` of least cost (the paper's ``s*_seq``).
 
     Attributes
     ----------
@@ -78,6 +95,11 @@ class Plan:
         Cycle-search nodes generated.
     translate_s, search_s, time_s : float
         Time in Spot (checks and translation), in the lasso search, and in all.
+    cost : str
+        What the plan minimises: ``"hops"`` (symbols), ``"steps"``,
+        ``"transmissions"`` or ``"custom"`` (see :func:`plan`).
+    cycle_cost, prefix_cost : float
+        The cycle's and the prefix's cost in that measure.
     """
 
     formula: str
@@ -94,6 +116,9 @@ class Plan:
     translate_s: float
     search_s: float
     time_s: float
+    cost: str = "hops"
+    cycle_cost: float = 0
+    prefix_cost: float = 0
 
     @property
     def length(self) -> int:
@@ -148,6 +173,7 @@ class Plan:
                           "acceptance": "transition-based generalized Buchi"},
             "product": {"states": self.product_states, "edges": self.product_edges},
             "search_nodes": self.search_nodes,
+            "cost": {"name": self.cost, "cycle": self.cycle_cost, "prefix": self.prefix_cost},
             "time_s": {"translate": self.translate_s, "search": self.search_s, "total": self.time_s},
         }
 
@@ -164,6 +190,9 @@ class LassoSearch:
         Reachable product ``T x A`` (self-loop moves included).
     search_nodes : int
         Cycle-search nodes generated.
+    cycle_cost, prefix_cost : float
+        What the lasso's cycle and prefix cost (edges counted once each; in
+        symbols for :func:`shortest_lasso`); 0 when there is no lasso.
     """
 
     prefix: tuple[str, ...] | None
@@ -171,6 +200,8 @@ class LassoSearch:
     product_states: int
     product_edges: int
     search_nodes: int = field(default=0)
+    cycle_cost: float = 0
+    prefix_cost: float = 0
 
 
 class _HasTransitionSystem(Protocol):
@@ -202,7 +233,7 @@ def _bits(x: int):
 
 
 def shortest_lasso(ts: TransitionSystem, aut: LetterAutomaton) -> LassoSearch:
-    """The shortest plan of ``ts`` whose word ``aut`` accepts (see the module docstring).
+    """The shortest plan of ``ts`` whose word ``aut`` accepts: fewest symbols (the paper's objective).
 
     Parameters
     ----------
@@ -216,6 +247,34 @@ def shortest_lasso(ts: TransitionSystem, aut: LetterAutomaton) -> LassoSearch:
     LassoSearch
         ``prefix``/``cycle`` are None when no plan exists.
     """
+    return _search(ts, aut, None)
+
+
+def cheapest_lasso(ts: TransitionSystem, aut: LetterAutomaton,
+                   weights: Mapping[tuple[str, str], float]) -> LassoSearch:
+    """The plan whose cycle costs least and, among those, whose prefix costs least.
+
+    Parameters
+    ----------
+    ts, aut
+        As for :func:`shortest_lasso`.
+    weights : mapping
+        ``(s, s2) -> w > 0`` for every edge of ``ts`` (self-loops included).
+        A cycle ``v0 .. v_{c-1}`` costs ``w(v0, v1) + ... + w(v_{c-1}, v0)``
+        (a final stay ``(R)``: ``w(R, R)``); a prefix ``u0 .. u_{p-1}`` before
+        it costs ``w(u0, u1) + ... + w(u_{p-1}, v0)``.
+
+    Returns
+    -------
+    LassoSearch
+        With ``cycle_cost`` and ``prefix_cost``; ``prefix``/``cycle`` are None when no plan exists.
+    """
+    return _search(ts, aut, weights)
+
+
+def _search(ts: TransitionSystem, aut: LetterAutomaton,
+            weights: Mapping[tuple[str, str], float] | None) -> LassoSearch:
+    """The lasso search of the module docstring: fewest symbols (``weights`` None) or least (cycle, prefix) cost."""
     _validate(ts)
     letter_of = {p: a for a, p in enumerate(aut.letters)}
     for s in ts.states:
@@ -229,14 +288,18 @@ def shortest_lasso(ts: TransitionSystem, aut: LetterAutomaton) -> LassoSearch:
     pred: list[list[int]] = [[] for _ in range(n)]
     loop = [False] * n
     into: list[set[int]] = [set() for _ in range(n)]  # into[v] = {s != v : (s, v) in delta}
+    w: dict[tuple[int, int], float] = {}  # edge weights (1 per edge when counting symbols)
     for a, b in sorted(ts.edges, key=lambda e: (idx[e[0]], idx[e[1]])):
         i, j = idx[a], idx[b]
+        w[(i, j)] = 1 if weights is None else _weight(weights, a, b)
         if i == j:
             loop[i] = True
         else:
             succ[i].append(j)
             pred[j].append(i)
             into[j].add(i)
+    lexicographic = weights is not None
+    w_min = min((x for (i, j), x in w.items() if i != j), default=1)
     delta = aut.delta
     Q = aut.num_states
     ALL = aut.all_sets
@@ -255,32 +318,43 @@ def shortest_lasso(ts: TransitionSystem, aut: LetterAutomaton) -> LassoSearch:
                     seen_p.add((j, q2))
                     todo.append((j, q2))
 
-    # Prefix: BFS of the product without self-loop moves. dist counts regions.
+    # Prefix: least-cost paths in the product without self-loop moves (Dijkstra; with unit weights the
+    # first-found order of a breadth-first search). dist[(i, q)] is the cost of the edges before i.
     parent: dict[tuple[int, int], tuple[int, int] | None] = {}
-    dist: dict[tuple[int, int], int] = {}
-    todo = deque()
+    dist: dict[tuple[int, int], float] = {}
+    heap_p: list[tuple[float, int, tuple[int, int]]] = []
+    tick = 0
     for q2, _ in delta[aut.initial][L[init]]:
         if (init, q2) not in dist:
-            dist[(init, q2)] = 1
+            dist[(init, q2)] = 0
             parent[(init, q2)] = None
-            todo.append((init, q2))
-    while todo:
-        node = todo.popleft()
+            heap_p.append((0, tick, (init, q2)))
+            tick += 1
+    done: set[tuple[int, int]] = set()
+    while heap_p:
+        d0, _, node = heapq.heappop(heap_p)
+        if node in done:
+            continue
+        done.add(node)
         i, q = node
         for j in succ[i]:
             for q2, _ in delta[q][L[j]]:
-                if (j, q2) not in dist:
-                    dist[(j, q2)] = dist[node] + 1
+                d2 = d0 + w[(i, j)]
+                if (j, q2) not in dist or d2 < dist[(j, q2)]:
+                    dist[(j, q2)] = d2
                     parent[(j, q2)] = node
-                    todo.append((j, q2))
-    # D[v0][q] = (regions of the prefix, its last product node or None).
-    D: list[dict[int, tuple[int, tuple[int, int] | None]]] = [{} for _ in range(n)]
+                    heapq.heappush(heap_p, (d2, tick, (j, q2)))
+                    tick += 1
+    # D[v0][q] = (cost of the prefix, its last product node or None): the prefix ends next to v0 (not at
+    # it) with the automaton in state q after reading it.
+    D: list[dict[int, tuple[float, tuple[int, int] | None]]] = [{} for _ in range(n)]
     D[init][aut.initial] = (0, None)
-    for node in sorted(dist, key=lambda k: (dist[k], k)):
-        i, q = node
-        for v0 in succ[i]:
-            if q not in D[v0]:
-                D[v0][q] = (dist[node], node)
+    ends = sorted(((dist[node] + w[(node[0], v0)], node, v0) for node in dist for v0 in succ[node[0]]),
+                  key=lambda e: (e[0], e[1], e[2]))
+    for d, node, v0 in ends:
+        q = node[1]
+        if q not in D[v0]:
+            D[v0][q] = (d, node)
     Dmin = [min((d for d, _ in D[v].values()), default=None) for v in range(n)]
 
     # Letters that can put a run in acceptance set k (for the lower bound).
@@ -341,45 +415,58 @@ def shortest_lasso(ts: TransitionSystem, aut: LetterAutomaton) -> LassoSearch:
         return count
 
     def back_bound(v0: int) -> list[float]:
-        """Regions to append after s so that the last one is next to v0 (and not v0)."""
+        """Least cost of the edges from s back to v0 (at least one edge, no self-loop): Dijkstra backwards."""
         h = [INF] * n
-        todo = deque()
-        for x in pred[v0]:
-            h[x] = 0
-            todo.append(x)
-        while todo:
-            x = todo.popleft()
+        heap_b = [(w[(x, v0)], x) for x in pred[v0]]
+        heapq.heapify(heap_b)
+        while heap_b:
+            d, x = heapq.heappop(heap_b)
+            if d >= h[x]:
+                continue
+            h[x] = d
             for y in pred[x]:
-                if h[y] == INF:
-                    h[y] = h[x] + 1
-                    todo.append(y)
+                if d + w[(y, x)] < h[y]:
+                    heapq.heappush(heap_b, (d + w[(y, x)], y))
         return h
 
-    best = INF
+    def key(cycle_cost: float, prefix_cost: float) -> tuple:
+        """What is minimised: (symbols,) or (cycle cost, prefix cost)."""
+        return (cycle_cost, prefix_cost) if lexicographic else (cycle_cost + prefix_cost,)
+
+    best: tuple = (INF,)
     best_hit: tuple[int, int, int] | None = None  # (v0, q, cycle node)
-    nodes: list[tuple[int, int, tuple, int, int]] = []  # (v0, s, R, ell, parent)
+    nodes: list[tuple[int, int, tuple, float, int, int]] = []  # (v0, s, R, g, ell, parent); g: cost of the edges
     rows_of: dict[int, tuple[int, ...]] = {}
     memo_of: dict[int, dict[tuple, frozenset[int]]] = {}
+    cycle_costs: dict[int, float] = {}
 
     def consider(node_id: int) -> None:
         """If the node's path closes a cycle, record every prefix it completes into a plan."""
         nonlocal best, best_hit
-        v0, s, R, ell, _ = nodes[node_id]
+        v0, s, R, g, ell, _ = nodes[node_id]
         if ell == 1:
             if not loop[v0]:
                 return
+            c = w[(v0, v0)]
         elif s not in into[v0]:
             return
+        else:
+            c = g + w[(s, v0)]
         memo = memo_of[v0]
         acc = memo.get(R)
         if acc is None:
             acc = memo[R] = _accepting_rows(rows_of[v0], R, ALL)
         for q, (d, _) in D[v0].items():
-            if q in acc and d + ell < best:
-                best, best_hit = d + ell, (v0, q, node_id)
+            if q in acc and key(c, d) < best:
+                best, best_hit = key(c, d), (v0, q, node_id)
+                cycle_costs[node_id] = c
 
-    heap: list[tuple[float, int]] = []
-    best_ell: dict[tuple[int, int, tuple], int] = {}
+    def bound(v0: int, g: float, s: int, hm: int) -> tuple:
+        """A lower bound of ``key`` over every cycle that extends the path (and every prefix)."""
+        return key(g + max(backs[v0][s], (hm + 1) * w_min), Dmin[v0])
+
+    heap: list[tuple[tuple, int]] = []
+    best_g: dict[tuple[int, int, tuple], float] = {}
     backs: dict[int, list[float]] = {}
     for v0 in range(n):
         if Dmin[v0] is None:
@@ -388,54 +475,66 @@ def shortest_lasso(ts: TransitionSystem, aut: LetterAutomaton) -> LassoSearch:
         rows_of[v0] = rows = rows_from(sorted(D[v0]))
         memo_of[v0] = {}
         R0 = compose(tuple(((q, 0),) for q in rows), L[v0])
-        nodes.append((v0, v0, R0, 1, -1))
+        nodes.append((v0, v0, R0, 0, 1, -1))
         consider(len(nodes) - 1)
-        hm, hb = marks_bound(R0), backs[v0][v0]
-        if hm is None or hb == INF:
+        hm = marks_bound(R0)
+        if hm is None or backs[v0][v0] == INF:
             continue
-        best_ell[(v0, v0, R0)] = 1
-        heapq.heappush(heap, (Dmin[v0] + 1 + max(hm, hb), len(nodes) - 1))
+        best_g[(v0, v0, R0)] = 0
+        heapq.heappush(heap, (bound(v0, 0, v0, hm), len(nodes) - 1))
     while heap:
         f, nid = heapq.heappop(heap)
         if f >= best:
             break
-        v0, s, R, ell, _ = nodes[nid]
-        if best_ell.get((v0, s, R), 0) < ell:
-            continue  # a shorter path to the same search state was found later
+        v0, s, R, g, ell, _ = nodes[nid]
+        if best_g.get((v0, s, R), INF) < g:
+            continue  # a cheaper path to the same search state was found later
         for j in succ[s]:
-            hb = backs[v0][j]
-            if hb == INF or Dmin[v0] + ell + 1 + hb >= best:
+            g2 = g + w[(s, j)]
+            if backs[v0][j] == INF or key(g2 + backs[v0][j], Dmin[v0]) >= best:
                 continue
             R2 = compose(R, L[j])
             hm = marks_bound(R2)
             if hm is None:
                 continue
-            f2 = Dmin[v0] + ell + 1 + max(hm, hb)
+            f2 = bound(v0, g2, j, hm)
             if f2 >= best:
                 continue
-            key = (v0, j, R2)
-            if best_ell.get(key, ell + 2) <= ell + 1:
+            state = (v0, j, R2)
+            if best_g.get(state, INF) <= g2:
                 continue
-            best_ell[key] = ell + 1
-            nodes.append((v0, j, R2, ell + 1, nid))
+            best_g[state] = g2
+            nodes.append((v0, j, R2, g2, ell + 1, nid))
             consider(len(nodes) - 1)
             heapq.heappush(heap, (f2, len(nodes) - 1))
 
     if best_hit is None:
         return LassoSearch(None, None, len(seen_p), n_edges, len(nodes))
     v0, q, nid = best_hit
+    c_cost = cycle_costs[nid]
     cycle: list[str] = []
     while nid >= 0:
         cycle.append(names[nodes[nid][1]])
-        nid = nodes[nid][4]
+        nid = nodes[nid][5]
     cycle.reverse()
     prefix: list[str] = []
-    pnode = D[v0][q][1]
+    p_cost, pnode = D[v0][q]
     while pnode is not None:
         prefix.append(names[pnode[0]])
         pnode = parent[pnode]
     prefix.reverse()
-    return LassoSearch(tuple(prefix), tuple(cycle), len(seen_p), n_edges, len(nodes))
+    return LassoSearch(tuple(prefix), tuple(cycle), len(seen_p), n_edges, len(nodes),
+                       cycle_cost=c_cost, prefix_cost=p_cost)
+
+
+def _weight(weights: Mapping[tuple[str, str], float], a: str, b: str) -> float:
+    """The weight of edge ``a -> b``: finite and positive, or one PlanningError line."""
+    x = weights.get((a, b))
+    if x is None:
+        raise PlanningError(f"cost: no weight for the transition {a}->{b}")
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x <= 0:
+        raise PlanningError(f"cost: the weight of {a}->{b} must be a finite positive number, got {x!r}")
+    return x
 
 
 def _accepting_rows(rows: tuple[int, ...], R: tuple, all_sets: int) -> frozenset[int]:
@@ -537,8 +636,64 @@ def _as_transition_system(system: TransitionSystem | _HasTransitionSystem) -> Tr
         f"cannot plan over a {type(system).__name__}: pass a TransitionSystem or an abstraction")
 
 
-def plan(system: TransitionSystem | _HasTransitionSystem, formula: str) -> Plan:
-    """Plan an LTL formula over a transition system: the shortest accepting lasso.
+#: The costs :func:`plan` can minimise (see there).
+COSTS = ("hops", "steps", "transmissions")
+#: The default for an abstraction: the mission is to spend the radio as little as possible per task.
+DEFAULT_COST = "transmissions"
+
+Cost = str | Mapping[tuple[str, str], float] | None
+
+
+def check_cost(cost: Any) -> str | Mapping[tuple[str, str], float] | None:
+    """``cost`` if it names a cost of :data:`COSTS` (or is a weight mapping, or None); else one PlanningError line."""
+    if cost is None or isinstance(cost, Mapping):
+        return cost
+    if not isinstance(cost, str) or cost.strip() not in COSTS:
+        shown = "empty" if isinstance(cost, str) and not cost.strip() else repr(cost)
+        raise PlanningError(f"cost: expected one of {', '.join(COSTS)}, got {shown}")
+    return cost.strip()
+
+
+def edge_weights(system: Any, cost: Cost) -> tuple[str, Mapping[tuple[str, str], float] | None]:
+    """The name of the cost and the edge weights it gives on ``system`` (None: count symbols).
+
+    - ``"hops"``: None, the paper's shortest plan (fewest symbols);
+    - ``"steps"``: a transition weighs its ``L``, a self-loop 1 (one step of a stay);
+    - ``"transmissions"``: the ``transmissions_lower_bound`` stored for every
+      transition and self-loop (:mod:`ncs_ltl.abstraction.costs`);
+    - a mapping ``(s, s2) -> w``: those weights (``"custom"``);
+    - None: ``"transmissions"`` for an abstraction, ``"hops"`` for a bare
+      transition system (which has no costs).
+    """
+    cost = check_cost(cost)
+    transitions = getattr(system, "transitions", None)
+    loops = getattr(system, "self_loops", None)
+    has_tubes = isinstance(transitions, Mapping) and isinstance(loops, Mapping)
+    if cost is None:
+        cost = DEFAULT_COST if has_tubes else "hops"
+    if isinstance(cost, Mapping):
+        return "custom", cost
+    if cost == "hops":
+        return cost, None
+    if not has_tubes:
+        raise PlanningError(f"cost: {cost!r} needs an abstraction (a bare transition system has no "
+                            f"{'L' if cost == 'steps' else 'stored costs'}); plan it with cost 'hops'")
+    out: dict[tuple[str, str], float] = {}
+    for (a, b), t in transitions.items():
+        if t.exists:
+            out[(a, b)] = t.L if cost == "steps" else t.transmissions_lower_bound
+    for r, loop in loops.items():
+        if loop.exists:
+            out[(r, r)] = 1 if cost == "steps" else loop.transmissions_lower_bound
+    if any(v is None for v in out.values()):
+        raise PlanningError("cost: 'transmissions': the abstraction stores no transmission costs (a file "
+                            "written before they were): rebuild it with 'ncs-ltl abstract', or plan with "
+                            "cost 'hops' or 'steps'")
+    return cost, out
+
+
+def plan(system: TransitionSystem | _HasTransitionSystem, formula: str, cost: Cost = None) -> Plan:
+    """Plan an LTL formula over a transition system: the accepting lasso of least cost.
 
     Parameters
     ----------
@@ -546,6 +701,21 @@ def plan(system: TransitionSystem | _HasTransitionSystem, formula: str) -> Plan:
         Anything with ``.transition_system()`` (a loaded abstraction) works too.
     formula : str
         LTL in Spot's syntax over the system's propositions, stutter-invariant.
+    cost : {"hops", "steps", "transmissions"}, mapping or None
+        What the plan minimises (:func:`edge_weights` gives the weights):
+
+        - ``"hops"``: the paper's shortest plan, fewest symbols
+          ``len(prefix) + len(cycle)``;
+        - ``"steps"``, ``"transmissions"`` (or a weight mapping): the lasso whose
+          cycle costs least (its transitions' ``L``, or the fewest sends any
+          horizon-H scheme needs to cross them), and among those the one whose
+          prefix costs least.
+
+        The default (None) is ``"transmissions"`` for an abstraction: the
+        mission is to satisfy the formula with the radio used as little as
+        possible per completed task, and a plan's cycle is the task repeated
+        forever, so the cycle's sends come first and the prefix (paid once)
+        second. A bare transition system has no costs: ``"hops"``.
 
     Returns
     -------
@@ -555,21 +725,27 @@ def plan(system: TransitionSystem | _HasTransitionSystem, formula: str) -> Plan:
     ------
     PlanningError
         The formula is rejected (see :func:`ncs_ltl.planning.ltl.check_formula`),
-        or no plan exists on this system; the message then names the
-        transitions that the shortest plan over the complete graph would need.
+        the cost is unknown (or stored nowhere), or no plan exists on this
+        system; the message then names the transitions that the shortest plan
+        over the complete graph would need.
     """
     t0 = time.perf_counter()
     ts = _as_transition_system(system)
     _validate(ts)
+    name, weights = edge_weights(system, cost)
     aut = translate(formula, ts.propositions)
-    return plan_with_automaton(ts, formula, aut, t0=t0)
+    return plan_with_automaton(ts, formula, aut, t0=t0, weights=weights, cost_name=name)
 
 
 def plan_with_automaton(ts: TransitionSystem, formula: str, aut: LetterAutomaton,
-                        t0: float | None = None) -> Plan:
-    """:func:`plan` with an automaton already translated (to re-plan without Spot)."""
+                        t0: float | None = None, weights: Mapping[tuple[str, str], float] | None = None,
+                        cost_name: str | None = None) -> Plan:
+    """:func:`plan` with an automaton already translated (to re-plan without Spot).
+
+    ``weights`` None counts symbols (``"hops"``); otherwise see :func:`cheapest_lasso`.
+    """
     t1 = time.perf_counter()
-    res = shortest_lasso(ts, aut)
+    res = shortest_lasso(ts, aut) if weights is None else cheapest_lasso(ts, aut, weights)
     t2 = time.perf_counter()
     total = (t2 - t0) if t0 is not None else aut.translate_s + (t2 - t1)
     if res.cycle is None:
@@ -581,7 +757,9 @@ def plan_with_automaton(ts: TransitionSystem, formula: str, aut: LetterAutomaton
         cycle_propositions=tuple(g[s] for s in res.cycle),
         automaton_states=aut.spot_states, automaton_edges=aut.spot_edges, acceptance_sets=aut.num_sets,
         product_states=res.product_states, product_edges=res.product_edges, search_nodes=res.search_nodes,
-        translate_s=aut.translate_s, search_s=t2 - t1, time_s=total)
+        translate_s=aut.translate_s, search_s=t2 - t1, time_s=total,
+        cost=cost_name or ("hops" if weights is None else "custom"), cycle_cost=res.cycle_cost,
+        prefix_cost=res.prefix_cost)
 
 
 def complete_graph(ts: TransitionSystem) -> TransitionSystem:

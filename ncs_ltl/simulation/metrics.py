@@ -7,37 +7,25 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linprog
 
+from ..abstraction.costs import fewest_sends, fit_offsets, region_silence, tube_fit
 from ..control.self_triggered import SelfTriggeredController
 
 FloatArray = NDArray[np.float64]
 
 
 # ---------------------------------------------------------------- lower bound (notes section 7)
-def _min_fit_offset(H: FloatArray, b: FloatArray | None, S: FloatArray) -> float:
-    """``min t`` with ``H c + S <= b + t`` (or ``<= t`` when ``b`` is None) for some ``c``: one LP."""
-    r, n = H.shape
-    c = np.zeros(n + 1)
-    c[-1] = 1.0
-    A_ub = np.hstack([H, -np.ones((r, 1))])
-    rhs = (np.zeros(r) if b is None else b) - S
-    res = linprog(c, A_ub=A_ub, b_ub=rhs, bounds=[(None, None)] * (n + 1), method="highs")
-    if res.status != 0:
-        return np.inf
-    return float(res.x[-1])
-
-
 def max_silent_steps(controller: SelfTriggeredController) -> np.ndarray:
     """Per table step ``kk``: the largest ``j <= H`` with the reach set ``W_j`` fitting (centred anywhere)
     in the trigger tube at ``kk`` (some start sample).
 
-    A tube ``c + eps Z`` admits ``W_j`` iff ``eps >= e_j = min{t : Hz c + S_j <= t}``,
-    so one LP per ``j`` serves every tube; a region needs one LP per ``j``.
+    A tube ``c + eps Z`` admits ``W_j`` iff ``eps >= e_j`` (:func:`ncs_ltl.abstraction.costs.fit_offsets`,
+    one LP per ``j`` for every tube); a region needs one LP per ``j``. The same rule gives the stored
+    per-transition costs (:mod:`ncs_ltl.abstraction.costs`).
     """
     sch = controller.schedule
     H = sch.horizon
-    z_need: list[float] | None = None
+    e: np.ndarray | None = None
     region_fit: dict[int, int] = {}
     out = np.zeros(sch.table_len, dtype=int)
     for kk in range(sch.table_len):
@@ -45,18 +33,24 @@ def max_silent_steps(controller: SelfTriggeredController) -> np.ndarray:
         for slot in sch.trigger_slots(kk):
             S = slot.b[None, :] - slot.b_reach  # (H + 1, r)
             if slot.eps is not None:
-                if z_need is None:
-                    z_need = [_min_fit_offset(slot.H, None, S[j]) for j in range(H + 1)]
-                fit = max([j for j in range(1, H + 1) if slot.eps >= z_need[j] - 1e-12], default=1)
+                if e is None:
+                    e = fit_offsets(slot.H, S)
+                fit = int(tube_fit(np.array([slot.eps]), e)[0])
             else:
                 key = id(slot)
                 if key not in region_fit:
-                    region_fit[key] = max([j for j in range(1, H + 1)
-                                           if _min_fit_offset(slot.H, slot.b, S[j]) <= 1e-12], default=1)
+                    region_fit[key] = region_silence(slot.H, slot.b, S)
                 fit = region_fit[key]
             best = max(best, fit)
         out[kk] = best
     return out
+
+
+def fit_by_step(controller: SelfTriggeredController, steps: int) -> np.ndarray:
+    """:func:`max_silent_steps` for every ``k in [0, steps]`` (the schedule's table unrolled)."""
+    sch = controller.schedule
+    fit_tab = max_silent_steps(controller)
+    return np.array([fit_tab[sch.index(k)] for k in range(steps + 1)], dtype=int)
 
 
 def transmission_lower_bound(controller: SelfTriggeredController, steps: int) -> int:
@@ -65,22 +59,7 @@ def transmission_lower_bound(controller: SelfTriggeredController, steps: int) ->
     No scheme can stay silent for ``l`` steps after sending at ``k`` unless the
     reach set ``W_j`` fits in the tube at ``k + j`` for every ``j <= l``, even
     when centred at the best point (IMPLEMENTATION-NOTES section 7). The fewest
-    sends under that rule is a dynamic program over ``k`` (backwards).
+    sends under that rule is a dynamic program over ``k``
+    (:func:`ncs_ltl.abstraction.costs.fewest_sends`).
     """
-    sch = controller.schedule
-    fit_tab = max_silent_steps(controller)
-    fit = np.array([fit_tab[sch.index(k)] for k in range(steps + 1)])
-    H = sch.horizon
-    INF = 1 << 30
-    f = np.full(steps + H + 2, 0, dtype=np.int64)  # f[k] = sends in [k, steps] given a send at k; 0 past the end
-    for k in range(steps, -1, -1):
-        best = INF
-        for l in range(1, H + 1):
-            if k + l <= steps and fit[k + l] < l:
-                break  # the reach set outgrows the tube at k + l: silent for l (or more) steps is impossible
-            best = min(best, f[k + l] if k + l <= steps else 0)
-            if k + l > steps:
-                break
-        f[k] = 1 + best
-    return int(f[0])
-
+    return fewest_sends(fit_by_step(controller, steps), controller.schedule.horizon)
