@@ -8,6 +8,7 @@ stored tubes, the scenario's polytopes and Spot (not the controller); and
 from __future__ import annotations
 
 import itertools
+import json
 
 import numpy as np
 import pytest
@@ -295,8 +296,31 @@ def test_cli_simulate_all(paper_abstraction_path, paper_example_path, tmp_path, 
     out = capsys.readouterr().out
     assert rc == 0
     lines = [ln for ln in out.splitlines() if ln.startswith("phi")]
-    assert len(lines) == 6 and sum("adversarial" in ln for ln in lines) == 3
+    # each row twice: its per-task figures first, then the paper's window counts
+    assert len(lines) == 12 and sum("adversarial" in ln for ln in lines) == 6
+    assert out.index("per task") < out.index("steps/lap") < out.index("tx/100 in stay") < out.index("tx[0,300]")
     assert (tmp_path / "all.png").exists() and (tmp_path / "t.json").exists()
+    rows = json.loads((tmp_path / "t.json").read_text())
+    assert [r["task"]["kind"] for r in rows] == ["laps", "laps", "laps", "laps", "stay", "stay"]
+    assert rows[4]["task"]["stay_limit"] == 3 and rows[4]["task"]["stay_limit_rate"] == pytest.approx(100 / 3)
+    assert all(r["guarantees_hold"] and r["cost"] == "transmissions" and r["window"] == 300 for r in rows)
+
+
+def test_cli_simulate_per_task_figures_and_cost(paper_abstraction_path, paper_example_path, tmp_path, capsys):
+    """phi2 over 1,200 steps: whole laps of (R2 R3), counted per lap; --cost hops plans the paper's way."""
+    js = tmp_path / "t.json"
+    rc = cli_main(["simulate", str(paper_example_path), "--abstraction", str(paper_abstraction_path),
+                   "--spec", "phi2", "--steps", "1200", "--cost", "hops", "--json", str(js)])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "plans by hops" in out and "tx/lap" in out and "steps/tx" in out
+    row = json.loads(js.read_text())[0]
+    task = row["task"]
+    assert row["cost"] == "hops" and task["kind"] == "laps" and task["laps"] >= 1
+    lo, med, hi = task["transmissions_per_lap"]
+    assert task["lower_bound_per_lap"] <= lo <= med <= hi
+    assert task["steps_per_transmission"] == pytest.approx(task["steps_per_lap"] / task["transmissions_per_lap_mean"])
+    assert row["periodic_task"]["steps_per_transmission"] == 1.0
 
 
 @pytest.mark.parametrize("extra, match", [
@@ -304,6 +328,8 @@ def test_cli_simulate_all(paper_abstraction_path, paper_example_path, tmp_path, 
     (["--spec", "X p1"], "stutter"),
     (["--spec", "phi1", "--steps", "0"], "--steps"),
     (["--spec", "phi1", "--horizon", "0"], "--horizon"),
+    (["--spec", "phi1", "--cost", "fuel"], "cost: expected one of hops, steps, transmissions"),
+    (["--spec", "phi1", "--cost", ""], "cost: expected one of hops, steps, transmissions, got empty"),
 ])
 def test_cli_simulate_errors_are_one_line(paper_abstraction_path, paper_example_path, capsys, extra, match):
     rc = cli_main(["simulate", str(paper_example_path), "--abstraction", str(paper_abstraction_path)] + extra)

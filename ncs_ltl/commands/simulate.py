@@ -1,12 +1,14 @@
-"""``ncs-ltl simulate <scenario.yaml> --spec "..."``: Algorithm 1 in closed loop, and the paper's table.
+"""``ncs-ltl simulate <scenario.yaml> --spec "..."``: Algorithm 1 in closed loop, and the transmission tables.
 
-Builds the abstraction (or loads ``--abstraction``), plans the formula, runs
-the self-triggered controller and the periodic baseline under the chosen
-disturbance model and seeds, checks every run independently (tubes, obstacles,
-trace, Spot) and prints the transmission table. ``--all`` runs the paper's
-three formulas under uniform and adversarial disturbance. ``--strategy
-optimized`` replaces the paper's vertex-interpolation packets by LP-chosen ones
-under the same trigger test (:mod:`ncs_ltl.control.optimized`).
+Builds the abstraction (or loads ``--abstraction``), plans the formula (with
+``--cost``), runs the self-triggered controller and the periodic baseline
+under the chosen disturbance model and seeds, checks every run independently
+(tubes, obstacles, trace, Spot) and prints the per-task figures (per lap of
+the plan's cycle, or the way to the final stay and the rate in it), then the
+paper's count over ``k in [0, 800]``. ``--all`` runs the paper's three
+formulas under uniform and adversarial disturbance. ``--strategy optimized``
+replaces the paper's vertex-interpolation packets by LP-chosen ones under the
+same trigger test (:mod:`ncs_ltl.control.optimized`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,12 @@ import sys
 from ..abstraction.system import load_abstraction
 from ..config import load_scenario
 from ..errors import ScenarioError
-from ..simulation import DISTURBANCES, PAPER_FORMULAS, format_table, transmission_table
+from ..planning import check_cost
+from ..simulation import DISTURBANCES, PAPER_FORMULAS, PAPER_WINDOW, format_table, transmission_table
+from .plan import add_cost_argument
+
+#: Default run length: long enough for several laps of the example's plans at its default speed.
+DEFAULT_STEPS = 4000
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     what.add_argument("--all", action="store_true",
                       help="the paper's three formulas under uniform and adversarial disturbance")
     parser.add_argument("--abstraction", help="abstraction file written by 'ncs-ltl abstract' (built when omitted)")
-    parser.add_argument("--steps", type=int, default=800, help="simulate k in [0, STEPS] (default 800)")
+    parser.add_argument("--steps", type=int, default=DEFAULT_STEPS,
+                        help=f"simulate k in [0, STEPS] (default {DEFAULT_STEPS}: several laps; the paper's counts "
+                             f"use k in [0, {PAPER_WINDOW}])")
     parser.add_argument("--disturbance", default=None, choices=DISTURBANCES,
                         help="disturbance model (default uniform; --all: uniform and adversarial)")
     parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
@@ -40,6 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--strategy", default="interpolation", choices=("interpolation", "optimized"),
                         help="packets by the paper's vertex interpolation (default) or chosen by an LP for the "
                              "longest silence under the same trigger test")
+    add_cost_argument(parser)
     parser.add_argument("--plot", help="write the run's figure (PNG/PDF/SVG) to this path")
     parser.add_argument("--json", help="also write the table as JSON to this path")
 
@@ -54,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--seed: must be non-negative, got {args.seed}")
     if args.horizon is not None and args.horizon < 1:
         raise ScenarioError(f"--horizon: must be a positive integer, got {args.horizon}")
+    cost = check_cost(args.cost)
     scenario = load_scenario(args.scenario)
     if args.abstraction:
         abstraction = load_abstraction(args.abstraction, scenario)
@@ -70,16 +81,17 @@ def run(args: argparse.Namespace) -> int:
     seeds = list(range(args.seed, args.seed + n_seeds))
     runs: dict = {}
     rows = transmission_table(scenario, abstraction, specs, disturbances, seeds, args.steps, args.horizon,
-                              runs=runs, strategy=args.strategy)
+                              runs=runs, strategy=args.strategy, cost=cost)
     H = rows[0].horizon
-    print(f"{scenario.name}: {args.strategy} packets, H = {H}, k in [0, {args.steps}], seeds {seeds[0]}..{seeds[-1]}; "
-          f"counts over seeds as min/median/max; 'bound' = fewest sends any horizon-{H} scheme needs on these "
-          f"tubes; outside/exits/hits/trace violations summed over all runs (must be 0)")
+    print(f"{scenario.name}: {args.strategy} packets, H = {H}, plans by {rows[0].cost}, k in [0, {args.steps}], "
+          f"seeds {seeds[0]}..{seeds[-1]}; counts over seeds as min/median/max; 'bound' = fewest sends any "
+          f"horizon-{H} scheme needs on these tubes; outside/exits/hits/trace violations summed over all runs "
+          f"(must be 0)")
     print(format_table(rows))
     if args.json:
         from pathlib import Path
 
-        Path(args.json).write_text(json.dumps([r.__dict__ for r in rows], indent=2, default=list))
+        Path(args.json).write_text(json.dumps([r.to_dict() for r in rows], indent=2))
     if args.plot:
         from ..plotting import paper_figure, run_figure
 

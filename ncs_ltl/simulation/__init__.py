@@ -8,23 +8,30 @@
 - :mod:`.checks`: :func:`verify_run`, the independent check of a run from the
   stored tubes and the scenario alone;
 - :mod:`.metrics`: figures of a run shared by the offline tables and the bag
-  report (the lower bound of IMPLEMENTATION-NOTES section 7);
-- :mod:`.tables`: the paper's transmission table.
+  report (per-task figures of IMPLEMENTATION-NOTES section 10, the lower
+  bound of section 7);
+- :mod:`.tables`: the per-task table and the paper's transmission table.
 """
 
 from .checks import RunCheck, _continuation, _letters_expected, _tube_sequence, plan_word, run_trace, verify_run
 from .disturbance import DISTURBANCES, Disturbance, make_disturbance
 from .loop import SimResult, lasso_of, simulate
-from .metrics import max_silent_steps, transmission_lower_bound
+from .metrics import (
+    LapFigures, StayFigures, TaskSummary, fit_by_step, lap_ends, lap_figures, max_silent_steps, region_labels,
+    stay_figures, stay_limit, summarize_laps, summarize_stays, task_figures, trace_steps, transmission_lower_bound,
+)
 from .plant import Plant
 from .tables import (
-    PAPER_FORMULAS, PAPER_PERIODIC, PAPER_PHI1_FIRST_40, PAPER_TRANSMISSIONS, TableRow, format_table, resolve_formula,
-    transmission_table,
+    PAPER_FORMULAS, PAPER_PERIODIC, PAPER_PHI1_FIRST_40, PAPER_TRANSMISSIONS, PAPER_WINDOW, TableRow, format_table,
+    format_task_table, format_window_table, resolve_formula, transmission_table,
 )
 
 __all__ = [
-    "DISTURBANCES", "Disturbance", "PAPER_FORMULAS", "PAPER_PERIODIC", "PAPER_PHI1_FIRST_40", "PAPER_TRANSMISSIONS",
-    "Plant", "RunCheck", "SimResult", "TableRow", "format_table", "lasso_of", "make_disturbance", "max_silent_steps",
-    "plan_word", "resolve_formula", "run_trace", "simulate", "transmission_lower_bound", "transmission_table",
-    "verify_run", "_continuation", "_letters_expected", "_tube_sequence",
+    "DISTURBANCES", "Disturbance", "LapFigures", "PAPER_FORMULAS", "PAPER_PERIODIC", "PAPER_PHI1_FIRST_40",
+    "PAPER_TRANSMISSIONS", "PAPER_WINDOW", "Plant", "RunCheck", "SimResult", "StayFigures", "TableRow", "TaskSummary",
+    "fit_by_step", "format_table", "format_task_table", "format_window_table", "lap_ends", "lap_figures", "lasso_of",
+    "make_disturbance", "max_silent_steps", "plan_word", "region_labels", "resolve_formula", "run_trace", "simulate",
+    "stay_figures", "stay_limit", "summarize_laps", "summarize_stays", "task_figures", "trace_steps",
+    "transmission_lower_bound", "transmission_table", "verify_run", "_continuation", "_letters_expected",
+    "_tube_sequence",
 ]
