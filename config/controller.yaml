@@ -14,6 +14,9 @@ controller:
     # packet inputs: interpolation (the paper's Algorithm 1) or optimized (an LP picks the inputs for the
     # longest silence under the same trigger test; same guarantee, fewer transmissions)
     strategy: "interpolation"
+    # what a planned formula minimises: transmissions (its cycle's sends per lap, then the prefix's),
+    # steps (the transitions' L), hops (the paper's fewest regions); not used with a plan file
+    cost: "transmissions"
     # exit when the plant announces the end of the run
     exit_on_done: true
     # accept a first state at any step (a controller restarted mid-run), not only k = 0

@@ -4,7 +4,9 @@
 - :func:`plot_tubes`: the tubes ``X_0 .. X_L`` of chosen pairs around their nominal trajectory;
 - :func:`plot_trajectory`: a state trajectory with its communication instants as red stars;
 - :func:`run_figure`: the four panels for one run (free space, tubes of the plan's
-  pairs, trajectory for ``k in [0, 40]`` and for the whole run), written to a file.
+  pairs, trajectory for ``k in [0, 40]`` and for the whole run), written to a file;
+- :func:`front_figure`: transmissions against steps per task over a sweep of
+  nominal speeds (``ncs-ltl sweep``).
 
 Plots show the first two state coordinates (a projection when ``n > 2``).
 """
@@ -184,5 +186,46 @@ def paper_figure(scenario: Scenario, abstraction: "Abstraction", results: dict[s
             ax.set_title(label, fontsize=10)
     for ax in axes[len(panels):]:
         ax.set_visible(False)
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+def front_figure(points: Sequence[Any], path: str | Path, *, title: str | None = None, dpi: int = 130) -> Path:
+    """Energy against time per task for a sweep of nominal speeds (``ncs-ltl sweep``), one series per strategy.
+
+    ``points`` are :class:`ncs_ltl.commands.sweep.FrontPoint`: ``x`` steps per lap (or until the stay),
+    ``y`` transmissions per lap (or until the stay), ``y_spread`` their min/median/max over laps and
+    seeds (drawn as a bar), ``speed`` the nominal speed (0 = automatic), ``on_front`` filled markers.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(7, 5))
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    styles = {"interpolation": ("tab:blue", "o", "paper's packets (interpolation)"),
+              "optimized": ("tab:red", "s", "optimised packets")}
+    kind = next((p.kind for p in points if p.kind), "laps")
+    for strategy, (color, marker, label) in styles.items():
+        pts = sorted((p for p in points if p.strategy == strategy and p.x is not None and p.y is not None),
+                     key=lambda p: p.speed)
+        if not pts:
+            continue
+        xs = np.array([p.x for p in pts])
+        ys = np.array([p.y for p in pts])
+        ax.plot(xs, ys, "-", color=color, linewidth=0.8, alpha=0.6)
+        for p in pts:
+            if p.y_spread is not None:
+                ax.plot([p.x, p.x], [p.y_spread[0], p.y_spread[2]], "-", color=color, linewidth=2, alpha=0.4)
+            ax.plot([p.x], [p.y], marker, color=color, markersize=7, markerfacecolor=color if p.on_front else "white")
+            ax.annotate("auto" if p.speed == 0 else f"{p.speed:g}", (p.x, p.y), textcoords="offset points",
+                        xytext=(5, 5), fontsize=8, color=color)
+        ax.plot([], [], marker, color=color, label=label)
+    ax.set_xlabel("steps per lap" if kind == "laps" else "steps until the stay begins")
+    ax.set_ylabel("transmissions per lap" if kind == "laps" else "transmissions until the stay begins")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, title="filled: on the front; labels: nominal speed", title_fontsize=7)
+    if title:
+        ax.set_title(title, fontsize=10)
     fig.tight_layout()
     return _save(fig, path, dpi)

@@ -67,6 +67,7 @@ class BagReport:
     late_steps: int = 0
     gave_up: str | None = None
     controller_instances: int = 1
+    task: Any = None  # per-task figures (issue 8): a simulation.TaskSummary, see _task_figures
 
     @property
     def ok(self) -> bool:
@@ -169,6 +170,7 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
 
     controller = SelfTriggeredController(ab, prefix, cycle, horizon, scenario=scenario)
     bound = transmission_lower_bound(controller, steps)
+    task = _task_figures(scenario, controller, X, comm)
 
     figure_path = None
     if draw:
@@ -203,8 +205,18 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         accepted=check.accepted, figure=str(figure_path) if figure_path else None, problems=tuple(problems),
         timeouts=int(counters.get("timeouts", 0)), late_steps=late_steps,
         gave_up=str(plant_failed.get("reason", "")) if plant_failed is not None else None,
-        controller_instances=int(recording.get("controller_instances", "1") or 1),
+        controller_instances=int(recording.get("controller_instances", "1") or 1), task=task,
     )
+
+
+def _task_figures(scenario: Any, controller: Any, X: np.ndarray, comm: np.ndarray) -> Any:
+    """Per-task figures of the recorded run, by the functions of the offline tables (simulation.metrics)."""
+    from ..simulation import fit_by_step, stay_limit_of, summarize, task_figures
+
+    sch = controller.schedule
+    fig = task_figures([(r.name, r.polytope) for r in scenario.regions], sch.prefix, sch.cycle, X, comm,
+                       fit_by_step(controller, X.shape[0] - 1), controller.horizon)
+    return summarize([fig], stay_limit_of(scenario, sch.cycle))
 
 
 def _rejections(counts: dict[str, int]) -> str:
@@ -213,6 +225,8 @@ def _rejections(counts: dict[str, int]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..simulation import describe_task
+
     rep = make_report(args.bag, figure=args.figure, abstraction=args.abstraction, draw=not args.no_figure)
     if args.json:
         d = asdict(rep)
@@ -229,6 +243,7 @@ def run(args: argparse.Namespace) -> int:
         ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle) + f")^w   H = {rep.horizon}, packets: {rep.strategy}"),
         ("run", f"{rep.steps} steps, disturbance {rep.disturbance} (seed {rep.seed}), time scale {rep.time_scale:g}"
                 + (f", {rep.wall_time_s:.2f} s" if rep.wall_time_s is not None else "")),
+        ("per task", describe_task(rep.task, rep.cycle[0] if len(set(rep.cycle)) == 1 else "")),
         ("transmissions", f"{rep.transmissions} over k in [0, {rep.steps}]   periodic {rep.periodic} ({pct:.1f} %)"
                           + (f"   lower bound {rep.lower_bound}" if rep.lower_bound is not None else "")),
         ("", f"{rep.state_messages} state messages in the bag, the plant sent "

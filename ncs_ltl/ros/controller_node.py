@@ -52,6 +52,8 @@ PARAMS = (
     Param("horizon", 0, "prediction horizon H (0 = the scenario's; 1 = periodic)", minimum=0),
     Param("strategy", "interpolation", "packet inputs: 'interpolation' (the paper's Algorithm 1) or 'optimized' "
                                        "(an LP picks inputs for the longest silence; same trigger test and guarantee)"),
+    Param("cost", "transmissions", "what a planned formula minimises: 'transmissions' (its cycle's sends per lap, then "
+                                   "the prefix's), 'steps' (the transitions' L), 'hops' (the paper's fewest regions)"),
     Param("exit_on_done", True, "exit when the plant announces the end of the run"),
     Param("resume", False, "accept a first state at any step (a controller restarted mid-run), not only k = 0"),
     Param("drop_states", 0.0, "fault injection: fraction of received states discarded as if lost", minimum=0),
@@ -120,11 +122,15 @@ class ControllerNode(Node):
             prefix, cycle, formula = load_plan(file_param(p["plan"], "plan"), self.abstraction,
                                                resolve_formula(p["formula"]))
         else:
-            from ..planning import plan
+            from ..planning import check_cost, plan
 
             formula = resolve_formula(p["formula"])
             try:
-                pl = plan(self.abstraction, formula)
+                cost = check_cost(p["cost"])
+            except PlanningError as exc:
+                raise NodeParameterError(f"parameter 'cost': {exc}") from None
+            try:
+                pl = plan(self.abstraction, formula, cost)
             except PlanningError as exc:
                 raise NodeParameterError(f"parameter 'formula': {exc}") from None
             prefix, cycle = pl.prefix, pl.cycle
@@ -168,7 +174,7 @@ class ControllerNode(Node):
             "scenario_digest": self.scenario.digest, "abstraction_path": str(self.abstraction_path),
             "abstraction_sha256": self.abstraction_sha256, "formula": self.formula,
             "plan": {"prefix": list(self.prefix), "cycle": list(self.cycle)}, "horizon": self.horizon,
-            "strategy": self.strategy, "period_ns": self.period_ns, "packet_subscribers": self._matched,
+            "strategy": self.strategy, "cost": self.params["cost"], "period_ns": self.period_ns, "packet_subscribers": self._matched,
             "instance": f"{os.getpid()}@{self._t_created_ns}", "resume": self.params["resume"],
         }
 

@@ -18,20 +18,21 @@ from .disturbance import DISTURBANCES, Disturbance, make_disturbance
 from .loop import SimResult, lasso_of, simulate
 from .metrics import (
     LapFigures, StayFigures, TaskSummary, fit_by_step, lap_ends, lap_figures, max_silent_steps, region_labels,
-    stay_figures, stay_limit, summarize_laps, summarize_stays, task_figures, trace_steps, transmission_lower_bound,
+    stay_figures, stay_limit, stay_limit_of, summarize, summarize_laps, summarize_stays, task_figures, trace_steps,
+    transmission_lower_bound,
 )
 from .plant import Plant
 from .tables import (
     PAPER_FORMULAS, PAPER_PERIODIC, PAPER_PHI1_FIRST_40, PAPER_TRANSMISSIONS, PAPER_WINDOW, TableRow, format_table,
-    format_task_table, format_window_table, resolve_formula, transmission_table,
+    describe_task, format_task_table, format_window_table, resolve_formula, transmission_table,
 )
 
 __all__ = [
     "DISTURBANCES", "Disturbance", "LapFigures", "PAPER_FORMULAS", "PAPER_PERIODIC", "PAPER_PHI1_FIRST_40",
     "PAPER_TRANSMISSIONS", "PAPER_WINDOW", "Plant", "RunCheck", "SimResult", "StayFigures", "TableRow", "TaskSummary",
-    "fit_by_step", "format_table", "format_task_table", "format_window_table", "lap_ends", "lap_figures", "lasso_of",
-    "make_disturbance", "max_silent_steps", "plan_word", "region_labels", "resolve_formula", "run_trace", "simulate",
-    "stay_figures", "stay_limit", "summarize_laps", "summarize_stays", "task_figures", "trace_steps",
-    "transmission_lower_bound", "transmission_table", "verify_run", "_continuation", "_letters_expected",
-    "_tube_sequence",
+    "describe_task", "fit_by_step", "format_table", "format_task_table", "format_window_table", "lap_ends",
+    "lap_figures", "lasso_of", "make_disturbance", "max_silent_steps", "plan_word", "region_labels",
+    "resolve_formula", "run_trace", "simulate", "stay_figures", "stay_limit", "stay_limit_of", "summarize",
+    "summarize_laps", "summarize_stays", "task_figures", "trace_steps", "transmission_lower_bound",
+    "transmission_table", "verify_run", "_continuation", "_letters_expected", "_tube_sequence",
 ]

@@ -372,3 +372,17 @@ def task_figures(regions: Sequence[tuple[str, Polytope]], prefix: Sequence[str],
     if len(set(cycle)) > 1:
         return lap_figures(lap_ends(word, steps, list(prefix), list(cycle)), comm_steps, fit, horizon)
     return stay_figures(word, steps, list(prefix), cycle[0], comm_steps, last)
+
+
+def stay_limit_of(scenario, cycle: Sequence[str]) -> int | None:
+    """:func:`stay_limit` of a plan's final stay region (None when the cycle has two or more regions)."""
+    if len(set(cycle)) > 1:
+        return None
+    return stay_limit(scenario.model.A, scenario.model.B, scenario.W, scenario.U, scenario.region(cycle[0]).polytope)
+
+
+def summarize(figs: Sequence[LapFigures | StayFigures], limit: int | None = None) -> TaskSummary:
+    """:func:`summarize_laps` or :func:`summarize_stays` (with the stay's ``limit``), by the figures' kind."""
+    if figs and all(isinstance(f, LapFigures) for f in figs):
+        return summarize_laps(figs)
+    return summarize_stays(figs, limit)  # type: ignore[arg-type]

@@ -17,9 +17,7 @@ from ..config import Scenario
 from ..control.self_triggered import SelfTriggeredController
 from .checks import verify_run
 from .loop import SimResult, simulate
-from .metrics import (
-    TaskSummary, fit_by_step, fewest_sends, stay_limit, summarize_laps, summarize_stays, task_figures,
-)
+from .metrics import TaskSummary, fewest_sends, fit_by_step, stay_limit_of, summarize, task_figures
 
 #: The paper's window: transmissions are counted over ``k in [0, PAPER_WINDOW]``.
 PAPER_WINDOW = 800
@@ -167,10 +165,7 @@ def transmission_table(scenario: Scenario, abstraction: Abstraction, specs: Sequ
         lb = fewest_sends(fit[:win + 1], H)
         lb_first = fewest_sends(fit[:min(first_steps, steps) + 1], H)
         periodic_ctrl = SelfTriggeredController.from_plan(abstraction, pl, 1, scenario=scenario)
-        limit = None
-        if len(set(pl.cycle)) == 1:
-            limit = stay_limit(scenario.model.A, scenario.model.B, scenario.W, scenario.U,
-                               scenario.region(pl.cycle[0]).polytope)
+        limit = stay_limit_of(scenario, pl.cycle)
         for dist in disturbances:
             tx, first, lstars, times, figs = [], [], [], [], []
             outside = exits = hits = outer = bad = 0
@@ -195,10 +190,7 @@ def transmission_table(scenario: Scenario, abstraction: Abstraction, specs: Sequ
             exits, hits, outer = exits + chk.tube_exits, hits + chk.obstacle_hits, outer + chk.outer_exits
             bad += chk.trace_violations
             allst = np.concatenate(lstars) if lstars else np.array([1])
-            if limit is None:
-                task, periodic_task = summarize_laps(figs), summarize_laps([base_fig])
-            else:
-                task, periodic_task = summarize_stays(figs, limit), summarize_stays([base_fig], limit)
+            task, periodic_task = summarize(figs, limit), summarize([base_fig], limit)
             rows.append(TableRow(
                 name=name, formula=formula, plan=pl.word(), disturbance=dist, seeds=tuple(int(s) for s in seeds),
                 transmissions=tuple(tx), first=tuple(first), periodic=base.transmissions_until(win), lower_bound=lb,
@@ -269,6 +261,26 @@ def format_task_table(rows: Sequence[TableRow]) -> str:
                  _num(r.task.stay_limit_rate), str(r.task.stay_limit)] for r in stay_rows]
         out.append(aligned(head, body, left=4))
     return "\n\n".join(out) if out else "(no per-task figures)"
+
+
+def describe_task(task: TaskSummary | None, stay_region: str = "") -> str:
+    """One line of per-task figures (for reports): laps of the cycle, or the way to the stay and the rate in it."""
+    if task is None:
+        return "-"
+    if task.kind == "laps":
+        if not task.laps:
+            return "no whole lap of the cycle completed in this run (the first, unfinished one is not counted)"
+        return (f"{task.laps} whole lap{'s' if task.laps != 1 else ''}, {task.steps_per_lap:.0f} steps/lap, "
+                f"{task.transmissions_per_lap_mean:.1f} transmissions/lap (min/median/max "
+                f"{_triple(task.transmissions_per_lap)}), lower bound {_num(task.lower_bound_per_lap)}/lap, "
+                f"{_num(task.steps_per_transmission, '.2f')} steps per transmission (periodic: 1)")
+    where = f" in {stay_region}" if stay_region else ""
+    limit = (f" (limit {task.stay_limit_rate:.1f}: no scheme stays silent more than {task.stay_limit} steps"
+             f"{where})") if task.stay_limit else ""
+    if not task.stay_reached:
+        return f"the final stay{where} was not reached in this run"
+    return (f"final stay{where} from k = {_triple(task.stay_step)} after {_triple(task.transmissions_before)} "
+            f"transmissions; {_num(task.stay_rate)} transmissions per 100 steps in the stay{limit}")
 
 
 def format_window_table(rows: Sequence[TableRow]) -> str:
