@@ -63,3 +63,47 @@ def test_report_of_a_bag_gives_the_offline_per_task_figures(tmp_path, paper_scen
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if ln.startswith("per task"))
     assert "steps/lap" in line and "transmissions/lap" in line and "steps per transmission" in line
+
+
+@pytest.fixture()
+def ros_context(monkeypatch):
+    """A private Context on a free ROS domain (localhost discovery)."""
+    import rclpy
+    from rclpy.context import Context
+
+    from ncs_ltl.ros.common import free_domain_id
+
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    context = Context()
+    rclpy.init(context=context, domain_id=free_domain_id())
+    yield context
+    rclpy.try_shutdown(context=context)
+
+
+def test_controller_cost_parameter_chooses_the_plan(ros_context, paper_abstraction, paper_abstraction_path):
+    from rclpy.parameter import Parameter
+
+    from ncs_ltl.planning import plan
+    from ncs_ltl.ros.common import NodeParameterError
+    from ncs_ltl.ros.controller_node import ControllerNode
+    from ncs_ltl.simulation import PAPER_FORMULAS
+
+    ab = Parameter("abstraction", value=str(paper_abstraction_path))
+    for cost in ("hops", "steps", "transmissions"):
+        node = ControllerNode(context=ros_context, parameter_overrides=[ab, Parameter("cost", value=cost)])
+        try:
+            want = plan(paper_abstraction, PAPER_FORMULAS["phi1"], cost)
+            assert (node.prefix, node.cycle) == (want.prefix, want.cycle)
+            assert node.describe()["cost"] == cost
+        finally:
+            node.destroy_node()
+    node = ControllerNode(context=ros_context, parameter_overrides=[ab])  # default: transmissions
+    try:
+        assert node.cycle == plan(paper_abstraction, PAPER_FORMULAS["phi1"]).cycle != \
+            plan(paper_abstraction, PAPER_FORMULAS["phi1"], "hops").cycle
+    finally:
+        node.destroy_node()
+    for bad in ("fuel", ""):
+        with pytest.raises(NodeParameterError, match="parameter 'cost': cost: expected one of") as info:
+            ControllerNode(context=ros_context, parameter_overrides=[ab, Parameter("cost", value=bad)])
+        assert "\n" not in str(info.value)
