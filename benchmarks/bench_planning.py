@@ -10,6 +10,10 @@ Spot's translation alone takes seconds.
 
 Times are the median over ``--repeat`` runs of :func:`ncs_ltl.planning.plan`,
 which includes Spot's checks and translation ("Spot") and the lasso search.
+Each case runs twice: ``hops`` (the paper's fewest symbols) and weighted
+(``w``: the least cycle cost, then the least prefix cost; on the example the
+stored ``transmissions`` costs of its built abstraction, on the grid seeded
+integer weights 1..9 per transition), with the same targets.
 
 Usage::
 
@@ -58,11 +62,30 @@ def grid16() -> TransitionSystem:
     return TransitionSystem(names, {s: f"p{i + 1}" for i, s in enumerate(names)}, "R1", frozenset(edges))
 
 
-def measure(name: str, ts: TransitionSystem, formula: str, repeat: int, target_ms: float | None) -> list[str]:
+def grid_weights(ts: TransitionSystem, seed: int = 0) -> dict:
+    """Seeded integer weights 1..9 per transition (a stay 1..3)."""
+    import random
+
+    rng = random.Random(seed)
+    return {e: rng.randint(1, 3) if e[0] == e[1] else rng.randint(1, 9) for e in sorted(ts.edges)}
+
+
+def example_costs() -> dict:
+    """The stored transmission costs of the built example abstraction."""
+    from ncs_ltl.abstraction.build import build_abstraction
+    from ncs_ltl.config import load_scenario
+    from ncs_ltl.planning import edge_weights
+
+    return dict(edge_weights(build_abstraction(load_scenario(ROOT / "config" / "paper_example.yaml")),
+                             "transmissions")[1])
+
+
+def measure(name: str, ts: TransitionSystem, formula: str, repeat: int, target_ms: float | None,
+            weights: dict | None = None) -> list[str]:
     times, spot_t, search_t = [], [], []
     for _ in range(repeat):
         t0 = time.perf_counter()
-        p = plan(ts, formula)
+        p = plan(ts, formula, "hops" if weights is None else weights)
         times.append(time.perf_counter() - t0)
         spot_t.append(p.translate_s)
         search_t.append(p.search_s)
@@ -71,9 +94,10 @@ def measure(name: str, ts: TransitionSystem, formula: str, repeat: int, target_m
     total = statistics.median(times) * 1e3
     verdict = "-" if target_ms is None else ("ok" if total < target_ms else "MISSED")
     word = p.word()
-    return [name, f"{len(ts.states)}/{len(ts.edges)}",
+    return [name + ("" if weights is None else " (w)"), f"{len(ts.states)}/{len(ts.edges)}",
             f"{p.automaton_states}/{p.automaton_edges}/{p.acceptance_sets}",
             f"{p.product_states}/{p.product_edges}", str(p.search_nodes), str(p.length),
+            "-" if weights is None else f"{p.cycle_cost:g}/{p.prefix_cost:g}",
             word if len(word) <= 46 else word[:43] + "...", "yes" if ok else "NO",
             f"{statistics.median(spot_t) * 1e3:.1f}", f"{statistics.median(search_t) * 1e3:.1f}",
             f"{total:.1f}", "-" if target_ms is None else f"< {target_ms:g}", verdict]
@@ -85,13 +109,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-stress", action="store_true", help="skip the 1024-state stress case")
     args = ap.parse_args(argv)
     ex, grid = example(), grid16()
-    rows = [["case", "T states/edges", "aut st/edges/sets", "product st/edges", "nodes", "len", "plan",
-             "Spot ok", "Spot ms", "search ms", "total ms", "target", ""]]
-    for name, f in PHI.items():
-        rows.append(measure(f"{name} example", ex, f, args.repeat, 50))
-    rows.append(measure("G(F p1..F p10) grid16", grid, GF10, args.repeat, 1000))
-    rows.append(measure("mixed-10 grid16", grid, MIXED10, args.repeat, 1000))
-    rows.append(measure("chain-10 grid16", grid, CHAIN10, max(1, args.repeat // 4), 1000))
+    ex_w, grid_w = example_costs(), grid_weights(grid)
+    rows = [["case", "T states/edges", "aut st/edges/sets", "product st/edges", "nodes", "len", "cost cyc/pre",
+             "plan", "Spot ok", "Spot ms", "search ms", "total ms", "target", ""]]
+    for w_ex, w_grid in ((None, None), (ex_w, grid_w)):
+        for name, f in PHI.items():
+            rows.append(measure(f"{name} example", ex, f, args.repeat, 50, w_ex))
+        rows.append(measure("G(F p1..F p10) grid16", grid, GF10, args.repeat, 1000, w_grid))
+        rows.append(measure("mixed-10 grid16", grid, MIXED10, args.repeat, 1000, w_grid))
+        rows.append(measure("chain-10 grid16", grid, CHAIN10, max(1, args.repeat // 4), 1000, w_grid))
     if not args.no_stress:
         rows.append(measure("F p1&..&F p10 grid16", grid, REACH10, 1, None))
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]

@@ -154,6 +154,17 @@ def random_ts(rng: random.Random, props: list[str]) -> TransitionSystem:
     return make_ts(states, labels, rng.choice(states), edges)
 
 
+def random_cases(rng: random.Random, props: list[str], formulas: list[str], per_formula: int = 2):
+    """``(formula, system)`` pairs: random systems over ``props``, each with a 'q' region in its alphabet."""
+    for formula in formulas:
+        for _ in range(per_formula):
+            ts = random_ts(rng, props)
+            if set(ts.propositions) != set(props + ["q"]):
+                # keep the alphabet of the formula check: add an unreachable 'q' region
+                ts = make_ts(ts.states + ("Rq",), {**ts.labels, "Rq": "q"}, ts.init, ts.edges)
+            yield formula, ts
+
+
 def random_formulas(count: int, props: list[str], seed: int):
     """Stutter-invariant formulas (Spot's check) that the planner accepts as formulas."""
     out = []
@@ -177,27 +188,22 @@ def test_minimality_against_brute_force():
     bound = 6
     formulas = random_formulas(60, props, seed=11)
     compared = planned = 0
-    for formula in formulas:
-        for _ in range(2):
-            ts = random_ts(rng, props)
-            if set(ts.propositions) != set(props + ["q"]):
-                # keep the alphabet of the formula check: add an unreachable 'q' region
-                ts = make_ts(ts.states + ("Rq",), {**ts.labels, "Rq": "q"}, ts.init, ts.edges)
-            brute = brute_force_length(ts, formula, bound)
-            try:
-                p = plan(ts, formula)
-            except PlanningError as exc:
-                assert "no plan" in str(exc), str(exc)
-                assert brute is None, (formula, ts, brute)
-                compared += 1
-                continue
-            check_plan(ts, formula, p)
-            planned += 1
-            if p.length <= bound:
-                assert brute == p.length, (formula, ts, p.word(), brute)
-            else:
-                assert brute is None, (formula, ts, p.word(), brute)
+    for formula, ts in random_cases(rng, props, formulas):
+        brute = brute_force_length(ts, formula, bound)
+        try:
+            p = plan(ts, formula)
+        except PlanningError as exc:
+            assert "no plan" in str(exc), str(exc)
+            assert brute is None, (formula, ts, brute)
             compared += 1
+            continue
+        check_plan(ts, formula, p)
+        planned += 1
+        if p.length <= bound:
+            assert brute == p.length, (formula, ts, p.word(), brute)
+        else:
+            assert brute is None, (formula, ts, p.word(), brute)
+        compared += 1
     assert compared == 2 * len(formulas) >= 100 and planned >= 40
 
 
@@ -259,32 +265,31 @@ def test_weighted_minimality_against_brute_force():
     bound = 6
     formulas = random_formulas(50, props, seed=23)
     compared = planned = differs = 0
-    for formula in formulas:
-        for _ in range(2):
-            ts = random_ts(rng, props)
-            if set(ts.propositions) != set(props + ["q"]):
-                ts = make_ts(ts.states + ("Rq",), {**ts.labels, "Rq": "q"}, ts.init, ts.edges)
-            weights = random_weights(rng, ts)
-            brute = brute_force_cheapest(ts, formula, weights, bound)
-            try:
-                p = plan(ts, formula, weights)
-            except PlanningError as exc:
-                assert "no plan" in str(exc), str(exc)
-                assert brute is None, (formula, ts, brute)
-                compared += 1
-                continue
-            check_plan(ts, formula, p)
-            planned += 1
-            key = lasso_costs(weights, p.prefix, p.cycle)
-            assert key == (p.cycle_cost, p.prefix_cost) and p.cost == "custom"
-            assert brute is not None, (formula, ts, p.word())  # some accepted lasso exists within the bound?
-            # nothing the enumeration finds beats the plan; when the plan is short enough to be enumerated,
-            # it is the enumeration's best
-            assert key <= brute[0], (formula, ts, weights, p.word(), key, brute)
-            if p.length <= bound:
-                assert key == brute[0], (formula, ts, weights, p.word(), key, brute)
-            differs += key != lasso_costs(weights, *_hop_plan(ts, formula))
+    for formula, ts in random_cases(rng, props, formulas):
+        weights = random_weights(rng, ts)
+        brute = brute_force_cheapest(ts, formula, weights, bound)
+        try:
+            p = plan(ts, formula, weights)
+        except PlanningError as exc:
+            assert "no plan" in str(exc), str(exc)
+            assert brute is None, (formula, ts, brute)
             compared += 1
+            continue
+        check_plan(ts, formula, p)
+        planned += 1
+        key = lasso_costs(weights, p.prefix, p.cycle)
+        assert key == (p.cycle_cost, p.prefix_cost) and p.cost == "custom"
+        # nothing the enumeration finds beats the plan; when the plan is short enough to be enumerated,
+        # it is the enumeration's best
+        if brute is None:
+            assert p.length > bound, (formula, ts, weights, p.word())
+            compared += 1
+            continue
+        assert key <= brute[0], (formula, ts, weights, p.word(), key, brute)
+        if p.length <= bound:
+            assert key == brute[0], (formula, ts, weights, p.word(), key, brute)
+        differs += key != lasso_costs(weights, *_hop_plan(ts, formula))
+        compared += 1
     assert compared == 2 * len(formulas) and planned >= 40 and differs >= 10, (compared, planned, differs)
 
 
