@@ -150,7 +150,7 @@ def format_front(points: Sequence[FrontPoint]) -> str:
     for p in points:
         speed = "auto" if p.speed == 0 else f"{p.speed:g}"
         if p.error is not None:
-            body.append([speed, p.strategy, f"({p.error})"] + ["-"] * (len(head) - 3))
+            body.append([speed, p.strategy, f"({_short(p.error)})"] + ["-"] * (len(head) - 3))
             continue
         trip = "-" if p.y_spread is None else "/".join(map(str, p.y_spread))
         figs = ([num(p.x, ".0f"), trip, num(p.stay_rate), num(p.stay_limit_rate)] if stay else
@@ -158,6 +158,13 @@ def format_front(points: Sequence[FrontPoint]) -> str:
         body.append([speed, p.strategy, p.plan or "-"] + figs
                     + ["yes" if p.on_front else "", "ok" if p.guarantees_hold else "VIOLATED"])
     return aligned(head, body)
+
+
+def _short(error: str) -> str:
+    """A planning failure in a few words for the table (the JSON keeps it whole)."""
+    if "no plan" in error and "needs " in error:
+        return "no plan: needs " + error.split("needs ", 1)[1].replace(", missing from the abstraction", "")
+    return error if len(error) <= 60 else error[:57] + "..."
 
 
 def run(args: argparse.Namespace) -> int:
