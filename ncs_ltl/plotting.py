@@ -22,6 +22,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .config import Scenario
 from .errors import NcsLtlError
+from .scene import REGION_COLORS
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.axes import Axes
@@ -29,7 +30,6 @@ if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from .abstraction.system import Abstraction
     from .simulation import SimResult
 
-REGION_COLORS = ("#4daf4a", "#377eb8", "#ff7f00", "#984ea3", "#e41a1c", "#a65628", "#f781bf", "#999999")
 
 
 def _polygon(vertices: ArrayLike) -> np.ndarray:

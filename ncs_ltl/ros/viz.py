@@ -1,0 +1,548 @@
+"""The scene and the run as ROS 2 messages: markers, path, point, metrics and diagnostics.
+
+Every builder here returns a plain nested ``dict`` laid out field by field as
+its message type (so this module imports neither rclpy nor any ``*_msgs`` at
+import time). The same dict then goes three ways, so that a live view, a bag
+and an offline stream carry the same bytes:
+
+- :func:`to_msg`: an rclpy message (for ``publisher.publish``);
+- :func:`encode`: CDR bytes with the type's ``ros2msg`` schema (mcap_ros2, as
+  :class:`ncs_ltl.ros.bag.BagWriter` writes them; rclpy's ``publish`` also takes
+  these bytes, and foxglove-sdk's WebSocket server sends them as they are);
+- :class:`ncs_ltl.ros.bag.BagWriter.write` directly.
+
+The readers (:func:`load_viz`, :func:`scene_from_markers`) take messages as
+decoded from a bag by mcap_ros2, or live rclpy ones: anything with the fields.
+
+Topics (relative names: a node started in a namespace publishes
+``<ns>/ncs/scene``; ``/diagnostics`` is absolute, where diagnostic_aggregator
+and rqt_robot_monitor listen); all RELIABLE, KEEP_LAST:
+
+==================== ===================================== ===== ========== ========== ==============================================
+topic                type                                  depth durability publisher  when, and what
+==================== ===================================== ===== ========== ========== ==============================================
+``ncs/scene``        visualization_msgs/msg/MarkerArray    1     transient  controller once the plan is known (again after a task
+                                                                 local                 switch): DELETEALL, then the outer set, the
+                                                                                       obstacles, the regions and their labels, the
+                                                                                       plan's tubes (decimated), the nominals, the plan
+``ncs/trajectory``   visualization_msgs/msg/Marker         1000  transient  plant      every :data:`TRAJECTORY_CHUNK` steps and at the
+                                                                 local                 last step: a LINE_STRIP of the new steps only
+                                                                                       (id = chunk number; the chunks share their ends)
+``ncs/path``         nav_msgs/msg/Path                     1     transient  plant      at the last step (and every ``path_period`` steps
+                                                                 local                 if asked): one pose per step ``x_0 .. x_k``
+``ncs/transmissions`` visualization_msgs/msg/Marker        1000  transient  plant      with each state message (resends too): a SPHERE
+                                                                 local                 at ``x_k``, id = the message's index, text
+                                                                                       ``k=<k>``
+``ncs/tube``         visualization_msgs/msg/Marker         10    volatile   plant      each step whose trigger tube ``X*_k`` differs from
+                                                                                       the last one published (id 0, replaced)
+``ncs/position``     geometry_msgs/msg/PointStamped        100   volatile   plant      every step: ``x_k`` (projected) for x(t) plots
+``ncs/metrics``      sensor_msgs/msg/JointState            100   volatile   plant      with each accepted packet: ``name`` =
+                                                                                       :data:`METRICS`, ``position`` = their values
+``/diagnostics``     diagnostic_msgs/msg/DiagnosticArray   10    volatile   every node about 1 Hz: :func:`diagnostic_statuses`
+==================== ===================================== ===== ========== ========== ==============================================
+
+Every message is in the frame :data:`ncs_ltl.scene.FRAME` (``map``), stamped
+with the step's time ``t_k = k h`` (the scene: the time it is published). In a
+2-D projection ``z`` carries only a drawing layer (:data:`LAYERS`), so that lines
+show above fills; in a 3-D one it is the third chosen coordinate.
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import re
+from dataclasses import dataclass, field
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ..errors import NcsLtlError
+from ..scene import FRAME, REGION_COLORS, Nominal, Scene, Shape, hull_outline, parse_projection
+
+TYPE_MARKER = "visualization_msgs/msg/Marker"
+TYPE_MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+TYPE_PATH = "nav_msgs/msg/Path"
+TYPE_POINT = "geometry_msgs/msg/PointStamped"
+TYPE_JOINT_STATE = "sensor_msgs/msg/JointState"
+TYPE_DIAGNOSTICS = "diagnostic_msgs/msg/DiagnosticArray"
+
+TOPIC_SCENE = "ncs/scene"
+TOPIC_TRAJECTORY = "ncs/trajectory"
+TOPIC_PATH = "ncs/path"
+TOPIC_TRANSMISSIONS = "ncs/transmissions"
+TOPIC_TUBE = "ncs/tube"
+TOPIC_POSITION = "ncs/position"
+TOPIC_METRICS = "ncs/metrics"
+TOPIC_DIAGNOSTICS = "/diagnostics"
+
+#: Steps per trajectory chunk (one Marker of the new segment only: O(1) bytes per step, not O(k)).
+TRAJECTORY_CHUNK = 10
+
+#: The values of ``ncs/metrics``, in order.
+METRICS = ("l_star", "transmissions", "resends", "margin", "lower_bound")
+
+#: Drawing layers (z in a 2-D projection).
+LAYERS = {"outer": 0.0, "obstacle": 0.0, "region": 0.0, "tube": 0.002, "nominal": 0.003, "trajectory": 0.004,
+          "transmission": 0.005, "current_tube": 0.006, "text": 0.01}
+
+# visualization_msgs/Marker constants
+ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST = 0, 1, 2, 3, 4, 5
+TEXT_VIEW_FACING, TRIANGLE_LIST = 9, 11
+ADD, DELETE, DELETEALL = 0, 2, 3
+# diagnostic_msgs/DiagnosticStatus levels
+OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class VizTopic:
+    """One row of the topic table (module docstring)."""
+
+    name: str
+    type_name: str
+    depth: int
+    transient_local: bool
+    publisher: str
+
+
+TOPICS: dict[str, VizTopic] = {t.name: t for t in (
+    VizTopic(TOPIC_SCENE, TYPE_MARKER_ARRAY, 1, True, "controller"),
+    VizTopic(TOPIC_TRAJECTORY, TYPE_MARKER, 1000, True, "plant"),
+    VizTopic(TOPIC_PATH, TYPE_PATH, 1, True, "plant"),
+    VizTopic(TOPIC_TRANSMISSIONS, TYPE_MARKER, 1000, True, "plant"),
+    VizTopic(TOPIC_TUBE, TYPE_MARKER, 10, False, "plant"),
+    VizTopic(TOPIC_POSITION, TYPE_POINT, 100, False, "plant"),
+    VizTopic(TOPIC_METRICS, TYPE_JOINT_STATE, 100, False, "plant"),
+    VizTopic(TOPIC_DIAGNOSTICS, TYPE_DIAGNOSTICS, 10, False, "every node"),
+)}
+
+
+def qos_profile(topic: str) -> Any:
+    """The :class:`rclpy.qos.QoSProfile` of a topic of :data:`TOPICS`."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    spec = TOPICS[topic]
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
+                      else DurabilityPolicy.VOLATILE)
+
+
+def qos_dict(topic: str) -> dict[str, Any]:
+    """The offered QoS of a topic as rosbag2 records it (``offered_qos_profiles`` entry)."""
+    spec = TOPICS[topic]
+    infinite = {"sec": 9223372036, "nsec": 854775807}
+    return {"history": "keep_last", "depth": spec.depth, "reliability": "reliable",
+            "durability": "transient_local" if spec.transient_local else "volatile",
+            "deadline": dict(infinite), "lifespan": dict(infinite), "liveliness": "automatic",
+            "liveliness_lease_duration": dict(infinite), "avoid_ros_namespace_conventions": False}
+
+
+# ---------------------------------------------------------------- small pieces
+def stamp(t_ns: int) -> dict[str, int]:
+    t = int(t_ns)
+    return {"sec": t // 1_000_000_000, "nanosec": t % 1_000_000_000}
+
+
+def header(t_ns: int) -> dict[str, Any]:
+    return {"stamp": stamp(t_ns), "frame_id": FRAME}
+
+
+def _rgba(hex_color: str, alpha: float) -> dict[str, float]:
+    h = hex_color.lstrip("#")
+    return {"r": int(h[0:2], 16) / 255, "g": int(h[2:4], 16) / 255, "b": int(h[4:6], 16) / 255, "a": float(alpha)}
+
+
+def point(p: ArrayLike, layer: str = "text") -> dict[str, float]:
+    """A ``geometry_msgs/Point`` of a projected point (1 to 3 coordinates; z = the layer in 2-D)."""
+    v = np.asarray(p, dtype=float).ravel()
+    return {"x": float(v[0]), "y": float(v[1]) if v.size > 1 else 0.0,
+            "z": float(v[2]) if v.size > 2 else LAYERS[layer]}
+
+
+def _marker(ns: str, mid: int, mtype: int, t_ns: int, *, points: Sequence[dict] = (), scale: Sequence[float] = (1, 1, 1),
+            color: Mapping[str, float] | None = None, text: str = "", position: dict | None = None,
+            action: int = ADD) -> dict[str, Any]:
+    return {
+        "header": header(t_ns), "ns": ns, "id": int(mid), "type": mtype, "action": action,
+        "pose": {"position": position or {"x": 0.0, "y": 0.0, "z": 0.0},
+                 "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}},
+        "scale": {"x": float(scale[0]), "y": float(scale[1]), "z": float(scale[2])},
+        "color": dict(color or {"r": 1.0, "g": 1.0, "b": 1.0, "a": 1.0}),
+        "lifetime": {"sec": 0, "nanosec": 0}, "frame_locked": False, "points": list(points), "colors": [],
+        "texture_resource": "", "uv_coordinates": [], "text": text, "mesh_resource": "",
+        "mesh_use_embedded_materials": False,  # texture and mesh_file: left at their defaults
+    }
+
+
+def _outline_points(shape: Shape, layer: str) -> tuple[int, list[dict]]:
+    """``(marker type, points)`` of a shape's outline: a closed LINE_STRIP in 2-D, a LINE_LIST otherwise."""
+    P = shape.points
+    if P.shape[1] == 2 and shape.edges.shape[0] >= 3:
+        loop = list(range(P.shape[0])) + [0]
+        return LINE_STRIP, [point(P[i], layer) for i in loop]
+    return LINE_LIST, [point(P[i], layer) for e in shape.edges for i in e]
+
+
+def _fill_points(shape: Shape, layer: str) -> list[dict]:
+    return [point(shape.points[i], layer) for t in shape.triangles for i in t]
+
+
+def _width(scene: Scene) -> float:
+    lo, hi = scene.bounds()
+    return float(np.max(hi - lo)) if hi.size else 1.0
+
+
+# ---------------------------------------------------------------- the scene
+def scene_markers(scene: Scene, t_ns: int = 0) -> dict[str, Any]:
+    """The ``visualization_msgs/MarkerArray`` of a scene (see the module docstring for the layout).
+
+    Namespaces (and what ``text`` holds where the marker draws no text):
+    ``outer``; ``obstacles`` (text = name); ``regions`` (text = ``name:proposition``,
+    a filled TRIANGLE_LIST) and ``labels``; ``tubes/<i->j>/<sample>`` with
+    ``id`` = the tube's index ``l``; ``nominal/<i->j>`` with ``id`` = the
+    sample; ``plan`` (the plan, then the projection, as text).
+    """
+    w = _width(scene)
+    line = 0.004 * w
+    ms: list[dict] = [_marker("", 0, CUBE, t_ns, action=DELETEALL)]
+    if scene.outer is not None:
+        kind, pts = _outline_points(scene.outer, "outer")
+        ms.append(_marker("outer", 0, kind, t_ns, points=pts, scale=(2 * line, 0, 0), text=scene.outer.name,
+                          color={"r": 0.0, "g": 0.0, "b": 0.0, "a": 1.0}))
+    for i, o in enumerate(scene.obstacles):
+        if o.triangles.shape[0]:
+            ms.append(_marker("obstacles", i, TRIANGLE_LIST, t_ns, points=_fill_points(o, "obstacle"), text=o.name,
+                              color={"r": 0.1, "g": 0.1, "b": 0.1, "a": 1.0}))
+        else:
+            kind, pts = _outline_points(o, "obstacle")
+            ms.append(_marker("obstacles", i, kind, t_ns, points=pts, scale=(3 * line, 0, 0), text=o.name,
+                              color={"r": 0.1, "g": 0.1, "b": 0.1, "a": 1.0}))
+    for i, r in enumerate(scene.regions):
+        color = _rgba(REGION_COLORS[i % len(REGION_COLORS)], 0.45)
+        if r.triangles.shape[0]:
+            ms.append(_marker("regions", i, TRIANGLE_LIST, t_ns, points=_fill_points(r, "region"),
+                              text=f"{r.name}:{r.label}", color=color))
+        else:
+            kind, pts = _outline_points(r, "region")
+            ms.append(_marker("regions", i, kind, t_ns, points=pts, scale=(3 * line, 0, 0),
+                              text=f"{r.name}:{r.label}", color=color))
+        ms.append(_marker("labels", i, TEXT_VIEW_FACING, t_ns, scale=(0, 0, 0.03 * w), text=f"{r.name} ({r.label})",
+                          position=point(r.centroid, "text"), color={"r": 0.0, "g": 0.0, "b": 0.0, "a": 1.0}))
+    for s in scene.tubes:
+        kind, pts = _outline_points(s, "tube")
+        ms.append(_marker(f"tubes/{s.name}/{s.sample}", s.step, kind, t_ns, points=pts, scale=(line, 0, 0),
+                          color={"r": 0.12, "g": 0.47, "b": 0.71, "a": 0.8}))
+    for nom in scene.nominals:
+        ms.append(_marker(f"nominal/{nom.name}", nom.sample, LINE_STRIP, t_ns,
+                          points=[point(p, "nominal") for p in nom.points], scale=(0.5 * line, 0, 0),
+                          color={"r": 0.0, "g": 0.0, "b": 0.0, "a": 0.6}))
+    lo, hi = scene.bounds()
+    corner = np.array([lo[0], hi[1] + 0.05 * w] + ([hi[2]] if scene.dim > 2 else []), dtype=float) \
+        if scene.dim > 1 else np.array([lo[0]])
+    ms.append(_marker("plan", 0, TEXT_VIEW_FACING, t_ns, scale=(0, 0, 0.03 * w),
+                      text=f"{scene.plan_text}\nprojection: {','.join(scene.axis_names)}",
+                      position=point(corner, "text"), color={"r": 0.0, "g": 0.0, "b": 0.0, "a": 1.0}))
+    return {"markers": ms}
+
+
+_TUBE_NS = re.compile(r"^tubes/(.+)/(\d+)$")
+
+
+def scene_from_markers(msg: Any) -> Scene | None:
+    """The :class:`Scene` a ``MarkerArray`` of :func:`scene_markers` describes (None without a plan marker).
+
+    Shapes are recovered from the marker points as the hull of the distinct
+    points (which :func:`scene_markers` took from the shapes' vertices).
+    """
+    markers = list(getattr(msg, "markers", ()) or ())
+    plan = next((m for m in markers if m.ns == "plan"), None)
+    if plan is None:
+        return None
+    text = str(plan.text)
+    proj = re.search(r"projection: (\S+)\s*$", text)
+    names = proj.group(1).split(",") if proj else ["x1", "x2"]
+    n_hint = max(int(a[1:]) for a in names)
+    axes = parse_projection(",".join(names), n_hint)
+    d = len(axes)
+
+    def pts(m: Any) -> np.ndarray:
+        P = np.array([[p.x, p.y, p.z] for p in m.points], dtype=float)[:, :d] if len(m.points) else np.zeros((0, d))
+        return np.unique(P, axis=0)
+
+    def shape(kind: str, name: str, m: Any, **kw: Any) -> Shape:
+        p, tri, edges = hull_outline(pts(m))
+        return Shape(kind, name, p, tri, edges, **kw)
+
+    outer = None
+    obstacles, regions, tubes, nominals = [], [], [], []
+    steps: dict[tuple[str, int], list[int]] = {}
+    for m in markers:
+        if m.action == DELETEALL:
+            continue
+        if m.ns == "outer":
+            outer = shape("outer", str(m.text) or "outer", m)
+        elif m.ns == "obstacles":
+            obstacles.append((m.id, shape("obstacle", str(m.text), m)))
+        elif m.ns == "regions":
+            name, _, label = str(m.text).partition(":")
+            regions.append((m.id, shape("region", name, m, label=label)))
+        elif m.ns.startswith("nominal/"):
+            P = np.array([[p.x, p.y, p.z] for p in m.points], dtype=float)[:, :d]
+            nominals.append(Nominal(m.ns[len("nominal/"):], int(m.id), P))
+        else:
+            match = _TUBE_NS.match(str(m.ns))
+            if match:
+                name, sample = match.group(1), int(match.group(2))
+                tubes.append(shape("tube", name, m, sample=sample, step=int(m.id)))
+                steps.setdefault((name, sample), []).append(int(m.id))
+    plan_line = text.splitlines()[0] if text else ""
+    return Scene(FRAME, axes, outer, tuple(s for _, s in sorted(obstacles, key=lambda t: t[0])),
+                 tuple(s for _, s in sorted(regions, key=lambda t: t[0])), tuple(tubes), tuple(nominals), plan_line,
+                 {k: tuple(v) for k, v in steps.items()})
+
+
+# ---------------------------------------------------------------- the run
+def trajectory_marker(chunk: int, points: ArrayLike, t_ns: int, width: float = 0.02) -> dict[str, Any]:
+    """One chunk of the true trajectory: a LINE_STRIP of projected states (the chunk's steps, its ends shared)."""
+    P = np.atleast_2d(np.asarray(points, dtype=float))
+    return _marker("trajectory", chunk, LINE_STRIP, t_ns, points=[point(p, "trajectory") for p in P],
+                   scale=(width, 0, 0), color={"r": 0.12, "g": 0.47, "b": 0.71, "a": 1.0})
+
+
+def path_msg(points: ArrayLike, period_ns: int, t_ns: int | None = None) -> dict[str, Any]:
+    """``nav_msgs/Path`` with one pose per step ``x_0 .. x_k`` (pose ``k`` stamped ``k h``)."""
+    P = np.atleast_2d(np.asarray(points, dtype=float))
+    last = (P.shape[0] - 1) * int(period_ns)
+    ident = {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}
+    poses = [{"header": header(k * int(period_ns)), "pose": {"position": point(p, "trajectory"), "orientation": ident}}
+             for k, p in enumerate(P)]
+    return {"header": header(last if t_ns is None else t_ns), "poses": poses}
+
+
+def transmission_marker(index: int, k: int, x: ArrayLike, t_ns: int, size: float = 0.12) -> dict[str, Any]:
+    """A SPHERE at the projected ``x_k`` of one state message (``index``: its number, resends included)."""
+    return _marker("transmissions", index, SPHERE, t_ns, scale=(size, size, size), text=f"k={int(k)}",
+                   position=point(x, "transmission"), color={"r": 0.89, "g": 0.10, "b": 0.11, "a": 1.0})
+
+
+def tube_marker(shape: Shape, t_ns: int, width: float = 0.03) -> dict[str, Any]:
+    """The current tube ``X*_k`` (id 0, replaced by each new one); text = its label."""
+    kind, pts = _outline_points(shape, "current_tube")
+    return _marker("current_tube", 0, kind, t_ns, points=pts, scale=(width, 0, 0), text=shape.name,
+                   color={"r": 1.0, "g": 0.5, "b": 0.0, "a": 1.0})
+
+
+def position_msg(x: ArrayLike, t_ns: int) -> dict[str, Any]:
+    """``geometry_msgs/PointStamped`` of the projected true state (plot x(t) from ``point.x`` ...)."""
+    v = np.asarray(x, dtype=float).ravel()
+    return {"header": header(t_ns), "point": {"x": float(v[0]), "y": float(v[1]) if v.size > 1 else 0.0,
+                                              "z": float(v[2]) if v.size > 2 else 0.0}}
+
+
+def metrics_msg(t_ns: int, values: Mapping[str, float]) -> dict[str, Any]:
+    """``sensor_msgs/JointState`` used as a named vector with a header: ``name`` = keys, ``position`` = values."""
+    return {"header": header(t_ns), "name": [str(k) for k in values],
+            "position": [float(v) for v in values.values()], "velocity": [], "effort": []}
+
+
+# ---------------------------------------------------------------- diagnostics
+def _count(counters: Mapping[str, Any], key: str) -> int:
+    v = counters.get(key, 0)
+    if isinstance(v, Mapping):
+        return int(sum(int(x) for x in v.values()))
+    try:
+        return int(v)
+    except (TypeError, ValueError):
+        return 0
+
+
+def diagnostic_statuses(node: str, counters: Mapping[str, Any], hardware_id: str = "") -> list[dict[str, Any]]:
+    """The ``diagnostic_msgs/DiagnosticStatus`` entries of a node, named ``ncs_ltl/<node>: <what>``.
+
+    Levels, from the node's counters (keys absent count as 0):
+
+    - ``tube``: ERROR when ``outside_tube`` > 0 (a state left its tube: the
+      guarantee no longer holds), else OK;
+    - ``timing``: WARN when ``late_steps`` > 0 (steps ran without their packet,
+      not certified), else OK;
+    - ``link``: WARN when ``resends`` or ``timeouts`` > 0 (a lossy or slow link), else OK;
+    - ``messages``: WARN when any ``rejected`` (a dict reason -> count) > 0, else OK.
+
+    Only the statuses whose counters the node keeps are reported (a plant
+    has all four, a controller ``messages``, a recorder none but its summary).
+    Every counter goes into ``values`` as a key-value (JSON for structures).
+    """
+    values = [{"key": str(k), "value": v if isinstance(v, str) else json.dumps(v)} for k, v in counters.items()]
+    out: list[dict[str, Any]] = []
+
+    def status(what: str, level: int, message: str) -> None:
+        out.append({"level": level, "name": f"ncs_ltl/{node}: {what}", "message": message,
+                    "hardware_id": hardware_id, "values": values})
+
+    if "outside_tube" in counters:
+        n = _count(counters, "outside_tube")
+        status("tube", ERROR if n else OK, f"{n} states outside their tube" if n else "every state in its tube")
+    if "late_steps" in counters:
+        n = _count(counters, "late_steps")
+        status("timing", WARN if n else OK, f"{n} steps without their packet: not certified" if n else "on time")
+    if "resends" in counters or "timeouts" in counters:
+        r, t = _count(counters, "resends"), _count(counters, "timeouts")
+        status("link", WARN if r or t else OK, f"{r} resends, {t} timeouts" if r or t else "no resends")
+    if "rejected" in counters:
+        rej = counters.get("rejected") or {}
+        n = _count(counters, "rejected")
+        bad = ", ".join(f"{v} {k}" for k, v in dict(rej).items() if v) if isinstance(rej, Mapping) else str(n)
+        status("messages", WARN if n else OK, f"{n} rejected ({bad})" if n else "no rejections")
+    if not out:
+        status("run", OK, "running")
+    return out
+
+
+def diagnostics_msg(t_ns: int, statuses: Iterable[Mapping[str, Any]]) -> dict[str, Any]:
+    """``diagnostic_msgs/DiagnosticArray`` of some statuses (:func:`diagnostic_statuses`)."""
+    return {"header": header(t_ns), "status": [dict(s) for s in statuses]}
+
+
+# ---------------------------------------------------------------- to rclpy, to CDR
+_SEQ = re.compile(r"^sequence<([\w]+)/([\w]+)(?:, \d+)?>$|^([\w]+)/([\w]+)\[\d+\]$")
+
+
+def _message_class(type_name: str) -> type:
+    parts = type_name.split("/")
+    if len(parts) == 2:
+        parts = [parts[0], "msg", parts[1]]
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.{parts[1]}"), parts[2])
+    except (ImportError, AttributeError):
+        raise NcsLtlError(f"{type_name}: message type not available (is ROS 2 installed?)") from None
+
+
+_FIELDS: dict[type, dict[str, tuple[str, type | None]]] = {}
+
+
+def _fields(cls: type) -> dict[str, tuple[str, type | None]]:
+    """Field name -> (kind, element class) of an rclpy message class, cached: kind is ``msg``, ``seq``,
+    ``octet``, ``bytes`` or ``plain``."""
+    out = _FIELDS.get(cls)
+    if out is None:
+        out = {}
+        for key, ftype in cls.get_fields_and_field_types().items():
+            match = _SEQ.match(ftype)
+            if match:
+                pkg, name = (match.group(1), match.group(2)) if match.group(1) else (match.group(3), match.group(4))
+                out[key] = ("seq", _message_class(f"{pkg}/msg/{name}"))
+            elif "/" in ftype and not ftype.startswith("sequence<"):
+                out[key] = ("msg", None)
+            elif ftype == "octet":
+                out[key] = ("octet", None)
+            elif ftype.startswith("sequence<uint8"):
+                out[key] = ("bytes", None)
+            else:
+                out[key] = ("plain", None)
+        _FIELDS[cls] = out
+    return out
+
+
+def _fill(msg: Any, data: Mapping[str, Any]) -> Any:
+    fields = _fields(type(msg))
+    for key, value in data.items():
+        kind, elem = fields[key]
+        if kind == "msg":
+            _fill(getattr(msg, key), value)
+        elif kind == "seq":
+            setattr(msg, key, [_fill(elem(), v) for v in value])  # type: ignore[misc]
+        elif kind == "octet" and isinstance(value, int):
+            setattr(msg, key, bytes([value]))
+        elif kind == "bytes" and isinstance(value, (bytes, bytearray)):
+            setattr(msg, key, list(value))
+        else:
+            setattr(msg, key, value)
+    return msg
+
+
+def to_msg(type_name: str, data: Mapping[str, Any]) -> Any:
+    """The rclpy message of a dict built here (needs the ``*_msgs`` packages; no node, no context)."""
+    return _fill(_message_class(type_name)(), data)
+
+
+_ENCODERS: dict[str, Any] = {}
+
+
+def encode(type_name: str, data: Mapping[str, Any]) -> bytes:
+    """CDR bytes of a dict built here, with the type's ``ros2msg`` schema (the bytes a bag stores)."""
+    enc = _ENCODERS.get(type_name)
+    if enc is None:
+        from mcap_ros2._dynamic import serialize_dynamic
+
+        from .bag import message_definition
+
+        enc = serialize_dynamic(type_name, message_definition(type_name))[type_name]
+        _ENCODERS[type_name] = enc
+    return enc(data)
+
+
+# ---------------------------------------------------------------- reading a bag
+@dataclass(frozen=True, eq=False)
+class VizRecord:
+    """What a bag holds of the visualisation topics (:func:`load_viz`).
+
+    Attributes
+    ----------
+    scene : Scene or None
+        From the last ``ncs/scene`` message (None in a bag recorded before the scene was published).
+    path : ndarray (N + 1, d) or None
+        From the last ``ncs/path`` message.
+    trajectory : ndarray or None
+        The ``ncs/trajectory`` chunks joined (their shared ends once).
+    transmissions : list of (index, k, point)
+        The ``ncs/transmissions`` markers in bag order.
+    topics : dict
+        Relative topic -> the resolved name found in the bag.
+    """
+
+    scene: Scene | None
+    path: np.ndarray | None
+    trajectory: np.ndarray | None
+    transmissions: list[tuple[int, int, np.ndarray]] = field(default_factory=list)
+    topics: dict[str, str] = field(default_factory=dict)
+
+
+def find_topic(topics: Iterable[str], relative: str) -> str | None:
+    """The resolved name of a relative topic in a bag (``/ncs/scene`` or ``/<ns>/ncs/scene``)."""
+    if relative.startswith("/"):
+        return relative if relative in topics else None
+    found = sorted(t for t in topics if t == "/" + relative or t.endswith("/" + relative))
+    return found[0] if found else None
+
+
+def load_viz(bag: Any) -> VizRecord:
+    """Read the visualisation topics of a :class:`ncs_ltl.ros.bag.Bag`."""
+    resolved = {rel: t for rel in TOPICS if (t := find_topic(bag.topics, rel)) is not None}
+    scene = None
+    if TOPIC_SCENE in resolved:
+        msgs = bag.decoded(resolved[TOPIC_SCENE])
+        scene = scene_from_markers(msgs[-1]) if msgs else None
+    d = scene.dim if scene is not None else 2
+    path = None
+    if TOPIC_PATH in resolved:
+        msgs = bag.decoded(resolved[TOPIC_PATH])
+        if msgs:
+            path = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msgs[-1].poses],
+                            dtype=float).reshape(-1, 3)[:, :d]
+    trajectory = None
+    if TOPIC_TRAJECTORY in resolved:
+        chunks = {int(m.id): np.array([[p.x, p.y, p.z] for p in m.points], dtype=float).reshape(-1, 3)[:, :d]
+                  for m in bag.decoded(resolved[TOPIC_TRAJECTORY]) if m.ns == "trajectory"}
+        if chunks:
+            parts = [chunks[c] if i == 0 else chunks[c][1:] for i, c in enumerate(sorted(chunks))]
+            trajectory = np.vstack(parts)
+    tx: list[tuple[int, int, np.ndarray]] = []
+    if TOPIC_TRANSMISSIONS in resolved:
+        for m in bag.decoded(resolved[TOPIC_TRANSMISSIONS]):
+            if m.ns != "transmissions" or m.action != ADD:
+                continue
+            k = re.fullmatch(r"k=(\d+)", str(m.text))
+            pos = m.pose.position
+            tx.append((int(m.id), int(k.group(1)) if k else -1, np.array([pos.x, pos.y, pos.z])[:d]))
+    return VizRecord(scene, path, trajectory, tx, resolved)
