@@ -52,6 +52,57 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_cost_argument(parser)
     parser.add_argument("--plot", help="write the run's figure (PNG/PDF/SVG) to this path")
     parser.add_argument("--json", help="also write the table as JSON to this path")
+    add_foxglove_arguments(parser)
+
+
+# ---------------------------------------------------------------- --foxglove (issue 11)
+def add_foxglove_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--foxglove``: the run live in Foxglove over foxglove-sdk's WebSocket server, and its bag."""
+    g = parser.add_argument_group("live view (Foxglove, no ROS needed)")
+    g.add_argument("--foxglove", nargs="?", type=int, const=8765, default=None, metavar="PORT",
+                   help="stream the first run live over a Foxglove WebSocket server on PORT (default 8765; 0 = any "
+                        "free port) with the networked system's topics and ROS 2 schemas, and write its bag")
+    g.add_argument("--foxglove-host", default="127.0.0.1", help="address to serve on (default 127.0.0.1)")
+    g.add_argument("--foxglove-bag", default="out/foxglove_bag",
+                   help="the bag written beside the stream (default out/foxglove_bag; an existing bag is replaced)")
+    g.add_argument("--projection", default="",
+                   help="for n > 2: the two or three coordinates drawn, e.g. x1,x3 (default the first two)")
+    g.add_argument("--rate", type=float, default=1.0,
+                   help="real-time factor of the stream (default 1: one step per sampling period; 0: no pacing)")
+    g.add_argument("--wait-client", type=float, default=None, metavar="SECONDS",
+                   help="wait this long for a client to subscribe before the run starts (default: until one "
+                        "does; 0: start at once)")
+    g.add_argument("--linger", type=float, default=0.0, metavar="SECONDS",
+                   help="keep serving this long after the last step (default 0)")
+
+
+def check_foxglove_arguments(args: argparse.Namespace, n: int) -> tuple[int, ...] | None:
+    """The projection of ``--foxglove`` (one-line errors, exit 2), or None without ``--foxglove``."""
+    from ..scene import parse_projection
+
+    axes = parse_projection(args.projection, n)  # also checked without --foxglove: a bad value is an error
+    if args.foxglove is None:
+        return None
+    if args.all:
+        raise ScenarioError("--foxglove: streams one run; give --spec, not --all")
+    if not 0 <= args.foxglove <= 65535:
+        raise ScenarioError(f"--foxglove: port must be in 0..65535, got {args.foxglove}")
+    if args.rate < 0:
+        raise ScenarioError(f"--rate: must be non-negative, got {args.rate:g}")
+    if args.wait_client is not None and args.wait_client < 0:
+        raise ScenarioError(f"--wait-client: must be non-negative, got {args.wait_client:g}")
+    return axes
+
+
+def stream_foxglove(args: argparse.Namespace, scenario, abstraction, row, run, axes: tuple[int, ...]) -> None:
+    """Play the run to the bag and the Foxglove WebSocket server (:func:`ncs_ltl.ros.live.stream_run`)."""
+    from ..ros.live import stream_run
+
+    summary = stream_run(scenario, abstraction, run, args.foxglove_bag, formula=row.formula, axes=axes,
+                         port=args.foxglove, host=args.foxglove_host, rate=args.rate, wait_client=args.wait_client,
+                         linger=args.linger, say=lambda line: print(line, flush=True))
+    print(f"foxglove: streamed {sum(summary.counts.values())} messages in {summary.wall_time_s:.2f} s to "
+          f"{summary.clients} client(s); bag: {summary.bag}", flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--horizon: must be a positive integer, got {args.horizon}")
     cost = check_cost(args.cost)
     scenario = load_scenario(args.scenario)
+    foxglove_axes = check_foxglove_arguments(args, scenario.n)
     if args.abstraction:
         abstraction = load_abstraction(args.abstraction, scenario)
     else:
@@ -104,4 +156,8 @@ def run(args: argparse.Namespace) -> int:
             out = run_figure(scenario, abstraction, runs[(first.name, disturbances[0], seeds[0])], args.plot,
                              title=f"{first.name}: {first.formula}, {disturbances[0]} disturbance, seed {seeds[0]}")
         print(f"figure: {out}")
+    if foxglove_axes is not None:
+        first = rows[0]
+        stream_foxglove(args, scenario, abstraction, first, runs[(first.name, disturbances[0], seeds[0])],
+                        foxglove_axes)
     return 0 if all(r.guarantees_hold for r in rows) else 1

@@ -131,9 +131,14 @@ def qos_profile(topic: str) -> Any:
 def qos_dict(topic: str) -> dict[str, Any]:
     """The offered QoS of a topic as rosbag2 records it (``offered_qos_profiles`` entry)."""
     spec = TOPICS[topic]
-    infinite = {"sec": 9223372036, "nsec": 854775807}
-    return {"history": "keep_last", "depth": spec.depth, "reliability": "reliable",
-            "durability": "transient_local" if spec.transient_local else "volatile",
+    return offered_qos(spec.depth, spec.transient_local)
+
+
+def offered_qos(depth: int, transient_local: bool) -> dict[str, Any]:
+    """A RELIABLE KEEP_LAST ``offered_qos_profiles`` entry as rosbag2 writes it."""
+    infinite = {"sec": 9223372036, "nsec": 854775807}  # rmw's "infinite" duration, as rosbag2 prints it
+    return {"history": "keep_last", "depth": int(depth), "reliability": "reliable",
+            "durability": "transient_local" if transient_local else "volatile",
             "deadline": dict(infinite), "lifespan": dict(infinite), "liveliness": "automatic",
             "liveliness_lease_duration": dict(infinite), "avoid_ros_namespace_conventions": False}
 
@@ -546,3 +551,117 @@ def load_viz(bag: Any) -> VizRecord:
             pos = m.pose.position
             tx.append((int(m.id), int(k.group(1)) if k else -1, np.array([pos.x, pos.y, pos.z])[:d]))
     return VizRecord(scene, path, trajectory, tx, resolved)
+
+
+# ---------------------------------------------------------------- the run, step by step
+TYPE_STATE = "sensor_msgs/msg/JointState"
+TYPE_PACKET = "trajectory_msgs/msg/JointTrajectory"
+
+
+def joint_state_msg(t_ns: int, names: Sequence[str], position: ArrayLike, effort: ArrayLike = ()) -> dict[str, Any]:
+    """``sensor_msgs/JointState``: the layout of the run's state and ground-truth messages (frame ``map``)."""
+    return {"header": header(t_ns), "name": list(names), "position": [float(v) for v in np.ravel(position)],
+            "velocity": [], "effort": [float(v) for v in np.ravel(effort)]}
+
+
+def packet_msg(t_ns: int, names: Sequence[str], inputs: ArrayLike, period_ns: int) -> dict[str, Any]:
+    """``trajectory_msgs/JointTrajectory``: one point per step, ``effort`` = the input, ``time_from_start`` = ``l h``."""
+    U = np.atleast_2d(np.asarray(inputs, dtype=float))
+    points = [{"positions": [], "velocities": [], "accelerations": [], "effort": [float(v) for v in u],
+               "time_from_start": {"sec": (l * period_ns) // 1_000_000_000, "nanosec": (l * period_ns) % 1_000_000_000}}
+              for l, u in enumerate(U)]
+    return {"header": header(t_ns), "joint_names": list(names), "points": points}
+
+
+Event = tuple[str, str, dict[str, Any]]
+
+
+class RunEvents:
+    """The visualisation messages of a run, as the plant publishes them (the offline stream does the same).
+
+    Each method returns the ``(topic, type, message dict)`` to publish now, so
+    that a node and an offline stream emit the same messages at the same steps
+    (the module docstring's table says when each topic is published):
+
+    - :meth:`step` at every step ``k`` with the true ``x_k``: ``ncs/position``;
+      every ``chunk`` steps (and at the last step) the trajectory chunk and, if it
+      changed, the current tube; at the last step the whole ``ncs/path``;
+    - :meth:`transmission` with every state message: its marker (and the
+      current tube, if it changed);
+    - :meth:`packet` with every accepted packet: ``ncs/metrics``;
+    - :meth:`diagnostics` about once a second: ``/diagnostics``.
+
+    Parameters
+    ----------
+    axes : sequence of int
+        The projection (:func:`ncs_ltl.scene.parse_projection`).
+    period_ns : int
+        The step period ``h`` in ns (stamps are ``k h``).
+    tracker : TubeTracker, optional
+        Gives the current tube and the margin (no tube, margin NaN, without it).
+    chunk : int
+        Steps per trajectory chunk.
+    path_period : int
+        Also publish the whole path every ``path_period`` steps (0: at the last step only; each
+        such message is O(k) bytes).
+    """
+
+    def __init__(self, axes: Sequence[int], period_ns: int, tracker: Any = None, *, chunk: int = TRAJECTORY_CHUNK,
+                 path_period: int = 0) -> None:
+        if chunk < 1:
+            raise NcsLtlError(f"trajectory chunk: must be at least 1 step, got {chunk}")
+        self.axes = list(axes)
+        self.period_ns = int(period_ns)
+        self.tracker = tracker
+        self.chunk = int(chunk)
+        self.path_period = int(path_period)
+        self.points: list[np.ndarray] = []
+        self.n_transmissions = 0
+        self._tube_sent: int | None = None
+        self._tube_now: Any = None
+        self.margin = float("nan")
+
+    def _t(self, k: int) -> int:
+        return int(k) * self.period_ns
+
+    def _tube(self, k: int) -> list[Event]:
+        shape = self._tube_now
+        if shape is None or id(shape) == self._tube_sent:
+            return []
+        self._tube_sent = id(shape)
+        return [(TOPIC_TUBE, TYPE_MARKER, tube_marker(shape, self._t(k)))]
+
+    def step(self, k: int, x: ArrayLike, *, last: bool = False) -> list[Event]:
+        """Messages of step ``k`` (call once per step, ``k = 0, 1, ...``)."""
+        xv = np.asarray(x, dtype=float)
+        if k != len(self.points):
+            raise NcsLtlError(f"run view: step {k} after {len(self.points) - 1} (steps come once each, in order)")
+        p = xv[self.axes]
+        self.points.append(p)
+        if self.tracker is not None:
+            self._tube_now, self.margin, _ = self.tracker.at(k, xv)
+        out: list[Event] = [(TOPIC_POSITION, TYPE_POINT, position_msg(p, self._t(k)))]
+        if (k > 0 and k % self.chunk == 0) or (last and k % self.chunk):
+            first = (k - 1) // self.chunk * self.chunk
+            out.append((TOPIC_TRAJECTORY, TYPE_MARKER, trajectory_marker(first // self.chunk,
+                                                                         np.vstack(self.points[first:k + 1]),
+                                                                         self._t(k))))
+        if k % self.chunk == 0 or last:
+            out += self._tube(k)
+        if last or (self.path_period and k > 0 and k % self.path_period == 0):
+            out.append((TOPIC_PATH, TYPE_PATH, path_msg(np.vstack(self.points), self.period_ns, self._t(k))))
+        return out
+
+    def transmission(self, k: int, x: ArrayLike) -> list[Event]:
+        """The marker of one state message (after :meth:`step` of the same ``k``)."""
+        p = np.asarray(x, dtype=float)[self.axes]
+        out = [(TOPIC_TRANSMISSIONS, TYPE_MARKER, transmission_marker(self.n_transmissions, k, p, self._t(k)))]
+        self.n_transmissions += 1
+        return out + self._tube(k)
+
+    def packet(self, k: int, values: Mapping[str, float]) -> list[Event]:
+        """``ncs/metrics`` of an accepted packet (values keyed as :data:`METRICS`)."""
+        return [(TOPIC_METRICS, TYPE_JOINT_STATE, metrics_msg(self._t(k), values))]
+
+    def diagnostics(self, k: int, statuses: Iterable[Mapping[str, Any]]) -> list[Event]:
+        return [(TOPIC_DIAGNOSTICS, TYPE_DIAGNOSTICS, diagnostics_msg(self._t(k), statuses))]
