@@ -28,6 +28,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+        ("share/" + package_name + "/foxglove", ["foxglove/ncs_ltl.json"]),
         # Executables for 'ros2 run ncs_ltl <node>', which looks in lib/<package>.
         ("lib/" + package_name, sorted(glob("scripts/ros/*"))),
     ],
@@ -36,7 +37,10 @@ setup(
     extras_require={
         # From PyPI wheels; in a ROS 2 Jazzy install these come from the distro instead.
         "ros": ["ros-jazzy-rclpy[fastrtps]>=7.1,<8", "ros-jazzy-common-interfaces>=5.3,<6"],
-        "test": ["pytest>=8,<10", "hypothesis>=6.100,<7", "cvxpy>=1.5,<2"],
+        "test": ["pytest>=8,<10", "hypothesis>=6.100,<7", "cvxpy>=1.5,<2", "rosbags>=0.10,<0.12", "websockets>=13,<18",
+                 "foxglove-sdk>=0.30,<0.31"],
+        # ncs-ltl simulate --foxglove (the .msg schemas come from the ROS 2 message wheels; no rclpy at run time).
+        "foxglove": ["foxglove-sdk>=0.30,<0.31", "ros-jazzy-common-interfaces>=5.3,<6"],
     },
     zip_safe=True,
     maintainer="ncs_ltl developers",

@@ -3,16 +3,23 @@
 - :func:`plot_workspace`: free space with obstacles (black) and regions of interest;
 - :func:`plot_tubes`: the tubes ``X_0 .. X_L`` of chosen pairs around their nominal trajectory;
 - :func:`plot_trajectory`: a state trajectory with its communication instants as red stars;
-- :func:`run_figure`: the four panels for one run (free space, tubes of the plan's
-  pairs, trajectory for ``k in [0, 40]`` and for the whole run), written to a file;
+- :func:`run_figure`: one run: four workspace panels (free space, tubes of the plan's
+  pairs, trajectory for ``k in [0, 40]`` and for the whole run), then, under them,
+  ``l*`` over time with the transmissions, the margin to the current tube's
+  boundary, and the cumulative transmissions against the lower bound and
+  against periodic sending; drawn by :func:`draw_run_figure` from plain
+  :class:`RunFigureData`, which comes from a simulated run (:func:`run_figure_data`)
+  or from the markers and the path recorded in a bag
+  (:func:`ncs_ltl.ros.viz.bag_figure_data`);
 - :func:`front_figure`: transmissions against steps per task over a sweep of
   nominal speeds (``ncs-ltl sweep``).
 
-Plots show the first two state coordinates (a projection when ``n > 2``).
+Plots show the first two coordinates of the scene's projection (:mod:`ncs_ltl.scene`).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
@@ -22,7 +29,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .config import Scenario
 from .errors import NcsLtlError
-from .scene import REGION_COLORS
+from .scene import REGION_COLORS, RunSeries, Scene, Shape, workspace_scene
 
 if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from matplotlib.axes import Axes
@@ -53,30 +60,54 @@ def _save(fig: Any, path: str | Path, dpi: int) -> Path:
     return out
 
 
-def plot_workspace(ax: "Axes", scenario: Scenario, *, labels: bool = True) -> None:
-    """Free space: the outer set, obstacles filled black, regions of interest coloured and named."""
+def _outline(shape: Shape) -> np.ndarray:
+    P = shape.points
+    return _polygon(P if P.shape[1] >= 2 else np.hstack([P, np.zeros_like(P)]))
+
+
+def plot_workspace(ax: "Axes", scenario: "Scenario | Scene", *, labels: bool = True) -> None:
+    """Free space: the outer set, obstacles filled black, regions of interest coloured and named.
+
+    ``scenario`` is a :class:`~ncs_ltl.config.Scenario` or a :class:`~ncs_ltl.scene.Scene`
+    (e.g. one read back from a bag's markers).
+    """
     from matplotlib.patches import Polygon
 
-    ax.add_patch(Polygon(_polygon(scenario.outer.vertices), closed=True, facecolor="white", edgecolor="black",
-                         linewidth=1.2, zorder=0))
-    for o in scenario.obstacles:
-        ax.add_patch(Polygon(_polygon(o.polytope.vertices), closed=True, facecolor="black", edgecolor="black",
-                             zorder=1))
-    for i, r in enumerate(scenario.regions):
-        poly = _polygon(r.polytope.vertices)
+    scene = scenario if isinstance(scenario, Scene) else workspace_scene(scenario)
+    if scene.outer is not None:
+        ax.add_patch(Polygon(_outline(scene.outer), closed=True, facecolor="white", edgecolor="black",
+                             linewidth=1.2, zorder=0))
+    for o in scene.obstacles:
+        ax.add_patch(Polygon(_outline(o), closed=True, facecolor="black", edgecolor="black", zorder=1))
+    for i, r in enumerate(scene.regions):
+        poly = _outline(r)
         ax.add_patch(Polygon(poly, closed=True, facecolor=REGION_COLORS[i % len(REGION_COLORS)], alpha=0.45,
                              edgecolor="black", linewidth=0.8, zorder=2))
         if labels:
             c = poly.mean(axis=0)
             ax.text(c[0], c[1], f"$\\mathcal{{R}}_{{{r.name[1:]}}}$" if r.name[1:].isdigit() else r.name,
                     ha="center", va="center", fontsize=9, zorder=6)
-    V = _polygon(scenario.outer.vertices)
-    pad = 0.02 * (V.max(axis=0) - V.min(axis=0))
-    ax.set_xlim(V[:, 0].min() - pad[0], V[:, 0].max() + pad[0])
-    ax.set_ylim(V[:, 1].min() - pad[1], V[:, 1].max() + pad[1])
+    lo, hi = scene.bounds()
+    lo, hi = (lo[:2], hi[:2]) if lo.size >= 2 else (np.array([lo[0], -1.0]), np.array([hi[0], 1.0]))
+    pad = 0.02 * (hi - lo)
+    ax.set_xlim(lo[0] - pad[0], hi[0] + pad[0])
+    ax.set_ylim(lo[1] - pad[1], hi[1] + pad[1])
     ax.set_aspect("equal")
-    ax.set_xlabel("$x_1$")
-    ax.set_ylabel("$x_2$")
+    names = scene.axis_names
+    ax.set_xlabel(f"${names[0][0]}_{{{names[0][1:]}}}$")
+    ax.set_ylabel(f"${names[1][0]}_{{{names[1][1:]}}}$" if len(names) > 1 else "")
+
+
+def draw_scene_tubes(ax: "Axes", scene: Scene, *, color: str = "tab:blue") -> None:
+    """Outline the scene's (decimated) plan tubes and draw its nominal trajectories as small black marks."""
+    from matplotlib.patches import Polygon
+
+    for t in scene.tubes:
+        ax.add_patch(Polygon(_outline(t), closed=True, fill=False, edgecolor=color, linewidth=0.5, alpha=0.7,
+                             zorder=3))
+    for nom in scene.nominals:
+        P = nom.points if nom.points.shape[1] >= 2 else np.hstack([nom.points, np.zeros_like(nom.points)])
+        ax.plot(P[:, 0], P[:, 1], ".", color="black", markersize=1.5, zorder=4)
 
 
 def plot_tubes(ax: "Axes", abstraction: "Abstraction", pairs: Sequence[tuple[str, str]], *, every: int = 1,
@@ -114,37 +145,121 @@ def plot_trajectory(ax: "Axes", states: ArrayLike, comm_steps: ArrayLike | None 
         ax.legend(loc="lower right", fontsize=7)
 
 
+@dataclass(frozen=True, eq=False)
+class RunFigureData:
+    """Everything :func:`draw_run_figure` draws, as plain data.
+
+    Attributes
+    ----------
+    scene : Scene
+        The workspace and the plan's tubes (drawn on its first two coordinates).
+    path : ndarray, shape (N + 1, d)
+        The true trajectory, one point per step, projected as the scene.
+    transmissions : ndarray of int, shape (T,), and tx_points : ndarray, shape (T, d)
+        Each transmission's step and point.
+    series : RunSeries or None
+        The time series (l*, margin, cumulative transmissions, lower bound).
+    title, note : str
+        The figure's title; a note printed under it (e.g. that the bag had no scene).
+    """
+
+    scene: Scene
+    path: np.ndarray
+    transmissions: np.ndarray
+    tx_points: np.ndarray
+    series: RunSeries | None
+    title: str = ""
+    note: str = ""
+
+
+def run_figure_data(scenario: Scenario, abstraction: "Abstraction", result: "SimResult", *,
+                    title: str = "") -> RunFigureData:
+    """The :class:`RunFigureData` of a simulated run (the scene and the series from the run's plan and tubes)."""
+    from .control import SelfTriggeredController
+    from .scene import build_scene, project, run_series
+
+    scene = build_scene(scenario, abstraction, result.prefix, result.cycle)
+    X = np.asarray(result.states, dtype=float)
+    ks = np.asarray(result.comm_steps, dtype=int)
+    ctrl = SelfTriggeredController(abstraction, result.prefix, result.cycle, result.horizon, scenario=scenario)
+    series = run_series(ctrl, X, ks, result.l_star if len(result.l_star) == len(ks) else None)
+    return RunFigureData(scene, project(X, scene.axes), ks, project(X[ks], scene.axes), series, title or "")
+
+
 def run_figure(scenario: Scenario, abstraction: "Abstraction", result: "SimResult", path: str | Path, *,
                title: str | None = None, first_steps: int = 40, dpi: int = 130) -> Path:
-    """Write the four panels of one run to ``path`` (PNG, PDF or SVG by extension).
+    """Write the figure of one run to ``path`` (PNG, PDF or SVG by extension); see :func:`draw_run_figure`."""
+    return draw_run_figure(run_figure_data(scenario, abstraction, result, title=title or ""), path,
+                           first_steps=first_steps, dpi=dpi)
 
-    Panels: (a) free space; (b) the tubes of the plan's pairs; (c) the
-    trajectory for ``k in [0, first_steps]`` with its transmissions; (d) the
-    whole run.
-    """
+
+def _xy(P: np.ndarray) -> np.ndarray:
+    P = np.atleast_2d(np.asarray(P, dtype=float))
+    return P[:, :2] if P.shape[1] >= 2 else np.hstack([P, np.zeros_like(P)])
+
+
+def draw_run_figure(data: RunFigureData, path: str | Path, *, first_steps: int = 40, dpi: int = 130) -> Path:
+    """Draw a run: (a) free space; (b) the plan's tubes; (c) the trajectory for ``k in [0, first_steps]``
+    with its transmissions; (d) the whole run; then, under them, (e) ``l*`` over time with the
+    transmissions, (f) the margin of ``x_k`` to the boundary of its tube ``X*_k`` (negative: outside),
+    (g) the transmissions over ``[0, k]`` against the lower bound of every horizon-``H`` scheme on
+    these tubes and against periodic sending."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from .control.schedule import plan_pairs
-
-    pre, cyc = plan_pairs(result.prefix, result.cycle)
-    pairs = list(dict.fromkeys(p for p in pre + cyc if p[0] != p[1]))
-    fig = Figure(figsize=(10, 9.5))
+    rows = 2 + (3 if data.series is not None else 0)
+    fig = Figure(figsize=(10, 9.5 + (6.0 if data.series is not None else 0)))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(2, 2)
-    (a, b), (c, d) = axes
-    plot_workspace(a, scenario)
+    grid = fig.add_gridspec(rows, 2, height_ratios=[4, 4] + [1.7] * (rows - 2))
+    a, b = fig.add_subplot(grid[0, 0]), fig.add_subplot(grid[0, 1])
+    c, d = fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])
+    plot_workspace(a, data.scene)
     a.set_title("(a) free space $\\mathcal{X}$", fontsize=10)
-    plot_workspace(b, scenario)
-    plot_tubes(b, abstraction, pairs, every=3)
+    plot_workspace(b, data.scene)
+    draw_scene_tubes(b, data.scene)
     b.set_title("(b) tubes of the plan's pairs", fontsize=10)
-    for ax, k_max, tag in ((c, first_steps, "c"), (d, result.steps, "d")):
-        plot_workspace(ax, scenario)
-        plot_trajectory(ax, result.states, result.comm_steps, k_max)
-        ax.set_title(f"({tag}) $k \\in [0, {k_max}]$: {result.transmissions_until(k_max)} transmissions",
-                     fontsize=10)
-    if title:
-        fig.suptitle(title, fontsize=11)
+    X = _xy(data.path)
+    N = X.shape[0] - 1
+    ks = np.asarray(data.transmissions, dtype=int)
+    T = _xy(data.tx_points) if len(ks) else np.zeros((0, 2))
+    distinct = lambda k_max: len(set(ks[ks <= k_max].tolist()))  # noqa: E731 (resends share a step)
+    for ax, k_max, tag in ((c, min(first_steps, N), "c"), (d, N, "d")):
+        plot_workspace(ax, data.scene)
+        ax.plot(X[: k_max + 1, 0], X[: k_max + 1, 1], "-", color="tab:blue", linewidth=0.9, zorder=5)
+        sel = ks <= k_max
+        ax.plot(T[sel, 0], T[sel, 1], "*", color="red", markersize=7, markeredgewidth=0.4, markeredgecolor="darkred",
+                zorder=7, label=f"transmissions ({distinct(k_max)})")
+        ax.legend(loc="lower right", fontsize=7)
+        ax.set_title(f"({tag}) $k \\in [0, {k_max}]$: {distinct(k_max)} transmissions", fontsize=10)
+    s = data.series
+    if s is not None:
+        e, f, g = (fig.add_subplot(grid[2 + i, :]) for i in range(3))
+        known = s.l_star >= 0
+        e.vlines(s.comm_steps, 0, np.where(known, s.l_star, 0), color="tab:blue", linewidth=0.6, alpha=0.5)
+        e.plot(s.comm_steps[known], s.l_star[known], ".", color="tab:blue", markersize=3, label="$l^*$ of each packet")
+        e.plot(s.comm_steps, np.zeros_like(s.comm_steps), "|", color="red", markersize=6, label="transmissions")
+        e.set_ylabel("$l^*$")
+        e.set_title(f"(e) $l^*$ over time with the transmissions ({len(s.comm_steps)})", fontsize=10)
+        e.legend(loc="upper right", fontsize=7, ncol=2)
+        k = np.arange(s.steps + 1)
+        f.plot(k, s.margin, "-", color="tab:green", linewidth=0.7)
+        f.axhline(0.0, color="red", linewidth=0.8, linestyle="--")
+        f.set_ylabel("margin")
+        f.set_title(f"(f) distance of $x_k$ to the boundary of its tube $X^*_k$ (min {s.margin.min():.3g}; "
+                    f"< 0: outside)", fontsize=10)
+        g.plot(k, s.sent, "-", color="tab:blue", linewidth=1.0, label=f"transmissions ({s.sent[-1]})")
+        g.plot(k, s.lower_bound, "--", color="black", linewidth=0.8,
+               label=f"lower bound, any horizon-H scheme ({s.lower_bound[-1]})")
+        g.plot(k, s.periodic, "-", color="tab:gray", linewidth=0.8, label=f"periodic ({s.periodic[-1]})")
+        g.set_xlabel("step $k$")
+        g.set_ylabel("sent over $[0, k]$")
+        g.set_title("(g) cumulative transmissions", fontsize=10)
+        g.legend(loc="lower right", fontsize=7)
+        for ax in (e, f, g):
+            ax.set_xlim(0, max(1, s.steps))
+            ax.grid(True, alpha=0.3)
+    if data.title or data.note:
+        fig.suptitle(data.title + (f"\n{data.note}" if data.note else ""), fontsize=11)
     fig.tight_layout()
     return _save(fig, path, dpi)
 

@@ -279,11 +279,8 @@ def build_scene(scenario: "Scenario", abstraction: "Abstraction", prefix: Sequen
     ScenarioError
         For a plan crossing a transition the abstraction does not have, or a bad ``tubes_per_transition``.
     """
-    axes = tuple(parse_projection(None, scenario.n) if axes is None else axes)
-    outer = shape_of("outer", "outer", scenario.outer.vertices, axes)
-    obstacles = tuple(shape_of("obstacle", o.name, o.polytope.vertices, axes) for o in scenario.obstacles)
-    regions = tuple(shape_of("region", r.name, r.polytope.vertices, axes, label=r.proposition)
-                    for r in scenario.regions)
+    ws = workspace_scene(scenario, axes)
+    axes = ws.axes
     Zv = np.asarray(abstraction.Z_vertices, dtype=float)
     tubes: list[Shape] = []
     nominals: list[Nominal] = []
@@ -299,8 +296,18 @@ def build_scene(scenario: "Scenario", abstraction: "Abstraction", prefix: Sequen
             for l in idx:
                 tubes.append(shape_of("tube", name, s.centers[l] + s.eps[l] * Zv, axes, sample=si, step=l))
             nominals.append(Nominal(name, si, project(s.centers, axes)))
-    return Scene(FRAME, axes, outer, obstacles, regions, tuple(tubes), tuple(nominals),
+    return Scene(FRAME, axes, ws.outer, ws.obstacles, ws.regions, tuple(tubes), tuple(nominals),
                  plan_text(prefix, cycle, formula), steps)
+
+
+def workspace_scene(scenario: "Scenario", axes: Sequence[int] | None = None) -> Scene:
+    """The scene of the workspace alone: the outer set, the obstacles and the regions (no plan)."""
+    axes = tuple(parse_projection(None, scenario.n) if axes is None else axes)
+    outer = shape_of("outer", "outer", scenario.outer.vertices, axes)
+    obstacles = tuple(shape_of("obstacle", o.name, o.polytope.vertices, axes) for o in scenario.obstacles)
+    regions = tuple(shape_of("region", r.name, r.polytope.vertices, axes, label=r.proposition)
+                    for r in scenario.regions)
+    return Scene(FRAME, axes, outer, obstacles, regions, (), (), "")
 
 
 # ---------------------------------------------------------------- the run

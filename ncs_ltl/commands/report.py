@@ -68,6 +68,7 @@ class BagReport:
     gave_up: str | None = None
     controller_instances: int = 1
     task: Any = None  # per-task figures (issue 8): a simulation.TaskSummary, see _task_figures
+    scene: str = ""  # what the bag's scene markers hold, or that they are missing (issue 11)
 
     @property
     def ok(self) -> bool:
@@ -173,18 +174,17 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     task = _task_figures(scenario, controller, X, comm)
 
     figure_path = None
+    from ..ros.viz import bag_figure_data, describe_scene, load_viz  # issue 11: the figure from the markers
+
+    viz = load_viz(run.bag)
     if draw:
-        from ..plotting import run_figure
+        from ..plotting import draw_run_figure
 
         bag_path = Path(bag)
         figure_path = Path(figure) if figure else bag_path.parent / f"{bag_path.name}_report.png"
-        result = SimResult(
-            states=X, inputs=U, disturbances=W, comm_steps=comm, l_star=lstars, statuses=("ok",) * lstars.size,
-            packet_times_s=np.zeros(0), loop_time_s=float((plant_done or {}).get("counters", {}).get("wall_time_s", 0)),
-            steps=steps, horizon=horizon, seed=int(plant_start.get("seed", 0)),
-            disturbance=str(plant_start.get("disturbance", "")), periodic=False, prefix=prefix, cycle=cycle)
-        run_figure(scenario, ab, result, figure_path,
-                   title=f"{Path(bag).name}: {formula}, {run.transmissions} transmissions over k in [0, {steps}]")
+        l_comm = [packets[k].l_star if k in packets else -1 for k in comm]
+        draw_run_figure(bag_figure_data(viz, scenario, controller, X, comm, l_comm, title=(
+            f"{Path(bag).name}: {formula}, {run.transmissions} transmissions over k in [0, {steps}]")), figure_path)
 
     rejected = {node: dict(info.get("counters", {}).get("rejected", {}))
                 for node, info in (("plant", plant_done), ("controller", run.info("controller", "done")))
@@ -206,6 +206,7 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         timeouts=int(counters.get("timeouts", 0)), late_steps=late_steps,
         gave_up=str(plant_failed.get("reason", "")) if plant_failed is not None else None,
         controller_instances=int(recording.get("controller_instances", "1") or 1), task=task,
+        scene=describe_scene(viz),
     )
 
 
@@ -260,6 +261,7 @@ def run(args: argparse.Namespace) -> int:
                   + ("consistent with the plan" if rep.trace_consistent else f"NOT consistent: {rep.trace_problem}")
                   + {True: "; Spot: satisfies the formula", False: "; Spot: VIOLATES the formula",
                      None: ""}[rep.accepted]),
+        ("scene", rep.scene),
         ("figure", rep.figure or "(not drawn)"),
         ("verdict", "OK" if rep.ok else "FAILED: " + "; ".join(rep.problems)),
     ]

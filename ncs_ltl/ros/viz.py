@@ -665,3 +665,61 @@ class RunEvents:
 
     def diagnostics(self, k: int, statuses: Iterable[Mapping[str, Any]]) -> list[Event]:
         return [(TOPIC_DIAGNOSTICS, TYPE_DIAGNOSTICS, diagnostics_msg(self._t(k), statuses))]
+
+
+# ---------------------------------------------------------------- the report's figure from a bag
+#: Said by the report (and under the figure) when a bag holds no scene markers.
+NO_SCENE = ("the bag holds no scene markers (recorded by a version that did not publish ncs/scene): "
+            "the workspace and tubes are drawn from the stored abstraction")
+
+
+def bag_figure_data(record: VizRecord, scenario: Any, controller: Any, ground_truth: ArrayLike,
+                    comm_steps: ArrayLike, l_star: ArrayLike | None = None, *, title: str = "") -> Any:
+    """The report's :class:`ncs_ltl.plotting.RunFigureData`, drawn from what the bag's markers and path say.
+
+    The workspace and the tubes come from the ``ncs/scene`` markers, the
+    trajectory from ``ncs/path`` (else the trajectory chunks), the transmissions
+    from the ``ncs/transmissions`` markers: so the figure shows what a viewer
+    of the bag sees, and is a visual check of the markers. A bag without them
+    (an older recording) falls back to the stored abstraction, the ground truth
+    and the state messages, and the note says so (:data:`NO_SCENE`). The time
+    series (``l*``, margins, lower bound) come from the run's traffic and tubes
+    (:func:`ncs_ltl.scene.run_series` over the ground truth).
+    """
+    from ..plotting import RunFigureData
+    from ..scene import build_scene, project, run_series
+
+    X = np.asarray(ground_truth, dtype=float)
+    ks = np.asarray(comm_steps, dtype=int)
+    notes = []
+    scene = record.scene
+    if scene is None:
+        sch = controller.schedule
+        scene = build_scene(scenario, controller.abstraction, sch.prefix, sch.cycle)
+        notes.append(NO_SCENE)
+    path = record.path if record.path is not None else record.trajectory
+    if path is None:
+        path = project(X, scene.axes)
+        if record.scene is not None:
+            notes.append("no ncs/path in the bag: the trajectory is the ground truth")
+    if record.transmissions:
+        tx_k = np.array([k for _, k, _ in record.transmissions], dtype=int)
+        tx_p = np.vstack([p for _, _, p in record.transmissions])
+    else:
+        tx_k, tx_p = ks, project(X[ks], scene.axes) if ks.size else np.zeros((0, scene.dim))
+        if record.scene is not None:
+            notes.append("no ncs/transmissions markers in the bag: the transmissions are the state messages")
+    ls = None if l_star is None else np.asarray(l_star, dtype=int)
+    series = run_series(controller, X, ks, ls if ls is not None and ls.shape == np.unique(ks).shape else None)
+    return RunFigureData(scene, np.asarray(path, dtype=float), tx_k, tx_p, series, title, "; ".join(notes))
+
+
+def describe_scene(record: VizRecord) -> str:
+    """One line on the bag's scene markers (or that they are missing), for the report."""
+    sc = record.scene
+    if sc is None:
+        return "missing: " + NO_SCENE
+    n_tx = len(record.transmissions)
+    path = f"path of {record.path.shape[0]} poses" if record.path is not None else "no path"
+    return (f"markers of {len(sc.regions)} regions, {len(sc.obstacles)} obstacles, {len(sc.tubes)} tubes, "
+            f"{len(sc.nominals)} nominals (projection {','.join(sc.axis_names)}); {path}; {n_tx} transmission markers")
