@@ -16,30 +16,31 @@ decoded from a bag by mcap_ros2, or live rclpy ones: anything with the fields.
 
 Topics (relative names: a node started in a namespace publishes
 ``<ns>/ncs/scene``; ``/diagnostics`` is absolute, where diagnostic_aggregator
-and rqt_robot_monitor listen); all RELIABLE, KEEP_LAST:
+and rqt_robot_monitor listen); all RELIABLE, KEEP_LAST (:data:`TOPICS` has the
+depths and durabilities):
 
-==================== ===================================== ===== ========== ========== ==============================================
-topic                type                                  depth durability publisher  when, and what
-==================== ===================================== ===== ========== ========== ==============================================
-``ncs/scene``        visualization_msgs/msg/MarkerArray    1     transient  controller once the plan is known (again after a task
-                                                                 local                 switch): DELETEALL, then the outer set, the
-                                                                                       obstacles, the regions and their labels, the
-                                                                                       plan's tubes (decimated), the nominals, the plan
-``ncs/trajectory``   visualization_msgs/msg/Marker         1000  transient  plant      every :data:`TRAJECTORY_CHUNK` steps and at the
-                                                                 local                 last step: a LINE_STRIP of the new steps only
-                                                                                       (id = chunk number; the chunks share their ends)
-``ncs/path``         nav_msgs/msg/Path                     1     transient  plant      at the last step (and every ``path_period`` steps
-                                                                 local                 if asked): one pose per step ``x_0 .. x_k``
-``ncs/transmissions`` visualization_msgs/msg/Marker        1000  transient  plant      with each state message (resends too): a SPHERE
-                                                                 local                 at ``x_k``, id = the message's index, text
-                                                                                       ``k=<k>``
-``ncs/tube``         visualization_msgs/msg/Marker         10    volatile   plant      each step whose trigger tube ``X*_k`` differs from
-                                                                                       the last one published (id 0, replaced)
-``ncs/position``     geometry_msgs/msg/PointStamped        100   volatile   plant      every step: ``x_k`` (projected) for x(t) plots
-``ncs/metrics``      sensor_msgs/msg/JointState            100   volatile   plant      with each accepted packet: ``name`` =
-                                                                                       :data:`METRICS`, ``position`` = their values
-``/diagnostics``     diagnostic_msgs/msg/DiagnosticArray   10    volatile   every node about 1 Hz: :func:`diagnostic_statuses`
-==================== ===================================== ===== ========== ========== ==============================================
+- ``ncs/scene`` (visualization_msgs/MarkerArray, depth 1, transient local;
+  controller): once the plan is known, again after a task switch: DELETEALL,
+  then the outer set, the obstacles, the regions and their labels, the plan's
+  tubes (decimated), the nominals, the plan (:func:`scene_markers`);
+- ``ncs/trajectory`` (visualization_msgs/Marker, depth 1000, transient local;
+  plant): every :data:`TRAJECTORY_CHUNK` steps and at the last step, a
+  LINE_STRIP of the new steps only (id = chunk number; chunks share their ends);
+- ``ncs/path`` (nav_msgs/Path, depth 1, transient local; plant): at the last
+  step (and every ``path_period`` steps if asked), one pose per step ``x_0 .. x_k``;
+- ``ncs/transmissions`` (visualization_msgs/Marker, depth 1000, transient
+  local; plant): with each state message (resends too), a SPHERE at ``x_k``,
+  id = the message's index, text ``k=<k>``;
+- ``ncs/tube`` (visualization_msgs/Marker, depth 10; plant): the current
+  trigger tube ``X*_k`` (id 0, replaced), at transmissions and every chunk,
+  when it changed;
+- ``ncs/position`` (geometry_msgs/PointStamped, depth 100; plant): every step,
+  the projected ``x_k``, for x(t) plots;
+- ``ncs/metrics`` (sensor_msgs/JointState as a named vector, depth 100;
+  plant): with each accepted packet, ``name`` = :data:`METRICS`, ``position`` =
+  their values;
+- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, depth 10; every node):
+  about 1 Hz, :func:`diagnostic_statuses`.
 
 Every message is in the frame :data:`ncs_ltl.scene.FRAME` (``map``), stamped
 with the step's time ``t_k = k h`` (the scene: the time it is published). In a
@@ -165,7 +166,8 @@ def point(p: ArrayLike, layer: str = "text") -> dict[str, float]:
             "z": float(v[2]) if v.size > 2 else LAYERS[layer]}
 
 
-def _marker(ns: str, mid: int, mtype: int, t_ns: int, *, points: Sequence[dict] = (), scale: Sequence[float] = (1, 1, 1),
+def _marker(ns: str, mid: int, mtype: int, t_ns: int, *, points: Sequence[dict] = (),
+            scale: Sequence[float] = (1, 1, 1),
             color: Mapping[str, float] | None = None, text: str = "", position: dict | None = None,
             action: int = ADD) -> dict[str, Any]:
     return {
@@ -565,7 +567,7 @@ def joint_state_msg(t_ns: int, names: Sequence[str], position: ArrayLike, effort
 
 
 def packet_msg(t_ns: int, names: Sequence[str], inputs: ArrayLike, period_ns: int) -> dict[str, Any]:
-    """``trajectory_msgs/JointTrajectory``: one point per step, ``effort`` = the input, ``time_from_start`` = ``l h``."""
+    """``trajectory_msgs/JointTrajectory``: a point per step, ``effort`` = the input, ``time_from_start`` = ``l h``."""
     U = np.atleast_2d(np.asarray(inputs, dtype=float))
     points = [{"positions": [], "velocities": [], "accelerations": [], "effort": [float(v) for v in u],
                "time_from_start": {"sec": (l * period_ns) // 1_000_000_000, "nanosec": (l * period_ns) % 1_000_000_000}}
