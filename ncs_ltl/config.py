@@ -25,13 +25,14 @@ import hashlib
 import json
 import math
 import re
+import warnings
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
-import yaml
 
+from . import limits, safeio
 from .dynamics import LTIModel, zero_order_hold
 from .errors import GeometryError, ScenarioError
 from .geometry import Polytope
@@ -186,16 +187,9 @@ def scenario_digest(raw: Mapping[str, Any]) -> str:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario YAML file."""
+    """Read and validate a scenario YAML file (bounded and strict: see :mod:`ncs_ltl.safeio`)."""
     p = Path(path)
-    if not p.is_file():
-        raise ScenarioError(f"{p}: no such scenario file")
-    try:
-        raw = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ScenarioError(f"{p}: not valid YAML{where}") from None
+    raw = safeio.load_yaml(p, limit=safeio.MAX_SCENARIO_BYTES, error=ScenarioError, what="scenario file")
     try:
         return scenario_from_dict(raw)
     except ScenarioError as exc:
@@ -206,7 +200,12 @@ def scenario_from_dict(raw: Any) -> Scenario:
     """Validate a scenario mapping (as loaded from YAML) and build a :class:`Scenario`."""
     if not isinstance(raw, dict):
         raise ScenarioError("the scenario must be a mapping")
-    raw = json.loads(json.dumps(raw))  # a plain, detached copy (and rejects non-JSON values)
+    if safeio.nesting_depth(raw) > safeio.MAX_DEPTH:
+        raise ScenarioError(f"the scenario is nested more than {safeio.MAX_DEPTH} levels deep")
+    try:
+        raw = json.loads(json.dumps(raw))  # a plain, detached copy (and rejects non-JSON values)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"the scenario holds a value that is not plain data ({exc})") from None
     _no_unknown(raw, _TOP_KEYS, "")
     for key in ("dynamics", "sets", "workspace", "regions", "x0"):
         if key not in raw:
@@ -240,6 +239,9 @@ def scenario_from_dict(raw: Any) -> Scenario:
     regs = _mapping(raw["regions"], "regions")
     if not regs:
         raise ScenarioError("regions: at least one region of interest is needed")
+    if len(regs) > limits.MAX_REGIONS or len(obstacles) > limits.MAX_OBSTACLES:
+        raise ScenarioError(f"regions, workspace.obstacles: at most {limits.MAX_REGIONS} regions and "
+                            f"{limits.MAX_OBSTACLES} obstacles, got {len(regs)} and {len(obstacles)}")
     regions: list[Region] = []
     for i, (name, spec) in enumerate(regs.items(), start=1):
         spec = _mapping(spec, f"regions.{name}")
@@ -271,10 +273,11 @@ def scenario_from_dict(raw: Any) -> Scenario:
         raise ScenarioError(f"x0: {x0.tolist()} is not inside any region of interest")
 
     horizon = raw.get("horizon", 10)
-    if not isinstance(horizon, int) or isinstance(horizon, bool) or horizon < 1:
-        raise ScenarioError(f"horizon: must be a positive integer, got {horizon!r}")
+    if not isinstance(horizon, int) or isinstance(horizon, bool) or not 1 <= horizon <= limits.MAX_HORIZON:
+        raise ScenarioError(f"horizon: must be an integer in [1, {limits.MAX_HORIZON}], got {horizon!r}")
 
     settings = _settings(raw.get("abstraction") or {})
+    limits.check_reach(model.A, model.B, U, outer, model.period, settings.speed_fraction, settings.nominal_speed)
     name = raw.get("name", "scenario")
     if not isinstance(name, str):
         raise ScenarioError("name: must be a string")
@@ -300,20 +303,24 @@ def _mapping(value: Any, where: str) -> dict:
 
 def _number_array(value: Any, where: str) -> np.ndarray:
     try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ScenarioError(f"{where}: must be numbers (a ragged or non-numeric list)") from None
+        arr = safeio.number_array(value, max_abs=limits.MAX_ABS_VALUE)  # no "1.5" or true taken for a number
+    except ValueError as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
     if arr.size == 0:
         raise ScenarioError(f"{where}: is empty")
-    if not np.all(np.isfinite(arr)):
-        raise ScenarioError(f"{where}: contains NaN or infinite values")
     return arr
+
+
+def _positive_number(value: Any) -> bool:
+    return safeio.is_number(value) and math.isfinite(value) and 0 < value <= limits.MAX_ABS_VALUE
 
 
 def _matrix(value: Any, where: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
     arr = _number_array(value, where)
     if arr.ndim != 2:
         raise ScenarioError(f"{where}: must be a matrix (list of rows), got {arr.ndim}-D")
+    if arr.shape[0] > limits.MAX_POLYTOPE_ROWS:
+        raise ScenarioError(f"{where}: {arr.shape[0]} rows, more than the {limits.MAX_POLYTOPE_ROWS} allowed")
     if rows is not None and arr.shape[0] != rows:
         raise ScenarioError(f"{where}: expected {rows} rows, got {arr.shape[0]}")
     if cols is not None and arr.shape[1] != cols:
@@ -343,15 +350,23 @@ def _dynamics(value: Any) -> LTIModel:
     if A.shape[0] != A.shape[1]:
         raise ScenarioError(f"dynamics.{kind}.A: must be square, got {A.shape[0]}x{A.shape[1]}")
     B = _matrix(ab["B"], f"dynamics.{kind}.B", rows=A.shape[0])
+    if A.shape[0] > limits.MAX_STATE_DIM or B.shape[1] > limits.MAX_INPUT_DIM:
+        raise ScenarioError(f"dynamics.{kind}: {A.shape[0]} states and {B.shape[1]} inputs; at most "
+                            f"{limits.MAX_STATE_DIM} and {limits.MAX_INPUT_DIM} are supported")
     if kind == "discrete":
         period = d.get("period", 0.0)
-        if not isinstance(period, (int, float)) or isinstance(period, bool) or not math.isfinite(period) or period < 0:
+        if not (period == 0 or _positive_number(period)):
             raise ScenarioError("dynamics.period: must be a non-negative number")
+        limits.check_discretisation(A, B, "dynamics.discrete")
         return LTIModel(A, B, float(period))
     period = d.get("period")
-    if not isinstance(period, (int, float)) or isinstance(period, bool) or not math.isfinite(period) or period <= 0:
+    if not _positive_number(period):
         raise ScenarioError("dynamics.period: a positive sampling period is needed for a continuous model")
-    return zero_order_hold(A, B, float(period))
+    with np.errstate(all="ignore"), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # an overflowing expm is refused just below, not printed
+        model = zero_order_hold(A, B, float(period))
+    limits.check_discretisation(model.A, model.B, "dynamics")
+    return model
 
 
 def _polytope(value: Any, where: str, dim: int) -> Polytope:
@@ -366,7 +381,7 @@ def _polytope(value: Any, where: str, dim: int) -> Polytope:
             P = Polytope.from_box(iv[:, 0], iv[:, 1])
         elif "linf" in d:
             r = d["linf"]
-            if not isinstance(r, (int, float)) or isinstance(r, bool) or not math.isfinite(r) or r <= 0:
+            if not _positive_number(r):
                 raise ScenarioError(f"{where}.linf: must be a positive number")
             P = Polytope.from_box(-float(r) * np.ones(dim), float(r) * np.ones(dim))
         elif "vertices" in d:
@@ -381,6 +396,7 @@ def _polytope(value: Any, where: str, dim: int) -> Polytope:
             P = Polytope.from_hrep(H, b)
         P.check_bounded_with_interior()
         P.vertices  # noqa: B018 - computed now so that a bad polytope fails here, not later
+        limits.check_polytope_size(P.H.shape[0], P.vertices.shape[0], dim, where)
     except GeometryError as exc:
         raise ScenarioError(f"{where}: {exc}") from None
     return P
@@ -415,8 +431,12 @@ def _settings(value: Any) -> AbstractionSettings:
             raise ScenarioError(f"abstraction.{key}: expected {type(default).__name__}, got {v!r}")
         kwargs[key] = float(v) if isinstance(default, float) else v
     s = AbstractionSettings(**kwargs)
-    if s.seed < 0:
-        raise ScenarioError("abstraction.seed: must be a non-negative integer")
+    if not 0 <= s.seed <= limits.MAX_SEED:
+        raise ScenarioError(f"abstraction.seed: must be an integer in [0, {limits.MAX_SEED}]")
+    for key, top in (("planner_iterations", limits.MAX_PLANNER_ITERATIONS), ("planner_time", limits.MAX_PLANNER_TIME),
+                     ("max_cover_samples", limits.MAX_COVER_SAMPLES), ("nominal_speed", limits.MAX_ABS_VALUE)):
+        if getattr(s, key) > top:
+            raise ScenarioError(f"abstraction.{key}: at most {top:g}, got {getattr(s, key)!r}")
     if s.planner not in ("rrtstar", "rrt", "rrtconnect"):
         raise ScenarioError(f"abstraction.planner: expected 'rrtstar', 'rrt' or 'rrtconnect', got {s.planner!r}")
     if not math.isfinite(s.planner_time) or s.planner_time <= 0:

@@ -29,3 +29,7 @@ class PlanningError(NcsLtlError, ValueError):
 
 class ControlError(NcsLtlError, ValueError):
     """The controller was given an input it cannot act on (shape, NaN, step)."""
+
+
+class ResourceLimitError(NcsLtlError, ValueError):
+    """A run or a file would exceed a resource limit of :mod:`ncs_ltl.limits` (memory, steps, sizes)."""

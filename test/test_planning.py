@@ -13,12 +13,11 @@ import json
 import random
 from dataclasses import FrozenInstanceError
 
-import numpy as np
 import pytest
 import spot
 
 from ncs_ltl import cli
-from ncs_ltl.abstraction.system import Abstraction, SelfLoop, Transition, load_abstraction, save_abstraction
+from ncs_ltl.abstraction.system import load_abstraction
 from ncs_ltl.errors import PlanningError
 from ncs_ltl.planning import Plan, accepts, check_formula, plan
 from ncs_ltl.transition_system import TransitionSystem
@@ -118,8 +117,8 @@ def test_plan_is_frozen_and_serialises(example):
         p.regions_at(-1)
 
 
-def test_plan_accepts_an_abstraction(tmp_path):
-    path = save_example_abstraction(tmp_path / "ab.json", drop={("R3", "R4")})
+def test_plan_accepts_an_abstraction(tmp_path, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path, drop={("R3", "R4")})
     ab = load_abstraction(path)
     p = plan(ab, PHI3)
     ts = ab.transition_system()
@@ -292,18 +291,24 @@ def test_accepts_writes_full_assignments():
 
 
 # --------------------------------------------------------------------- CLI
-def save_example_abstraction(path, drop=frozenset()):
-    """An abstraction file with the example's transition system (no tubes: planning needs none)."""
-    trans = {(a, b): Transition(a, b, (a, b) not in drop, None if (a, b) not in drop else "test", 0, ())
-             for a in REGIONS for b in REGIONS if a != b}
-    loops = {r: SelfLoop(r, (r, r) not in drop, None, np.zeros((0, 2)), np.zeros((0, 2))) for r in REGIONS}
-    ab = Abstraction("0" * 64, {}, np.eye(2), np.eye(2), np.zeros((4, 2)), REGIONS,
-                     {r: "p" + r[1] for r in REGIONS}, "R2", trans, loops)
-    return save_abstraction(ab, path)
+def save_example_abstraction(path, source, drop=frozenset()):
+    """The example's abstraction file (``source``) with the pairs and self-loops in ``drop`` marked missing.
+
+    A real, certified file: the abstraction gate refuses a file without tubes or scenario.
+    """
+    doc = json.loads(source.read_text())
+    for t in doc["transitions"]:
+        if (t["source"], t["target"]) in drop:
+            t.update(exists=False, reason="dropped by the test", L=0, samples=[])
+    for s in doc["self_loops"]:
+        if (s["region"], s["region"]) in drop:
+            s.update(exists=False, reason="dropped by the test")
+    path.write_text(json.dumps(doc))
+    return path
 
 
-def test_cli_plan_prints_the_plan(tmp_path, capsys):
-    path = save_example_abstraction(tmp_path / "ab.json")
+def test_cli_plan_prints_the_plan(tmp_path, capsys, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path)
     assert cli.main(["plan", str(path), "--spec", PHI3]) == 0
     out = capsys.readouterr().out
     assert "R2 R3 (R4)^w" in out and "p2 p3" in out and "automaton" in out and "3 symbols" in out
@@ -316,16 +321,16 @@ def test_cli_plan_prints_the_plan(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("spec", ["X p3", "F p3 & ", "F p8", "G(p1 | p2 | p3 | p4)"])
-def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys, spec):
-    path = save_example_abstraction(tmp_path / "ab.json")
+def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys, spec, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path)
     assert cli.main(["plan", str(path), "--spec", spec]) == 2
     err = capsys.readouterr().err
     assert err.startswith("ncs-ltl: error: ") and err.count("\n") == 1
 
 
-def test_cli_no_plan_and_missing_file(tmp_path, capsys):
-    path = save_example_abstraction(tmp_path / "ab.json", drop={("R3", "R4"), ("R4", "R4"), ("R1", "R4"),
-                                                               ("R2", "R4")})
+def test_cli_no_plan_and_missing_file(tmp_path, capsys, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path, drop={("R3", "R4"), ("R4", "R4"), ("R1", "R4"),
+                                                                                        ("R2", "R4")})
     assert cli.main(["plan", str(path), "--spec", PHI3]) == 2
     err = capsys.readouterr().err
     assert "no plan" in err and err.count("\n") == 1

@@ -249,17 +249,23 @@ def _model(dyn: dict) -> tuple[np.ndarray, np.ndarray]:
 def certify(path: str | Path) -> CertificateReport:
     """Re-verify the abstraction file at ``path`` (see the module docstring for what is checked)."""
     p = Path(path)
-    checks: list[CheckResult] = []
     try:
         d = json.loads(p.read_text())
-        _certify_dict(d, checks)
     except FileNotFoundError:
-        checks.append(CheckResult("file", False, f"{p}: no such file"))
+        return CertificateReport(str(p), (CheckResult("file", False, f"{p}: no such file"),))
     except (json.JSONDecodeError, UnicodeDecodeError):
-        checks.append(CheckResult("file", False, f"{p}: not JSON"))
+        return CertificateReport(str(p), (CheckResult("file", False, f"{p}: not JSON"),))
+    return certify_dict(d, str(p))
+
+
+def certify_dict(d: Any, label: str = "<document>") -> CertificateReport:
+    """Re-verify an abstraction document already parsed from JSON (see :func:`certify`)."""
+    checks: list[CheckResult] = []
+    try:
+        _certify_dict(d, checks)
     except (_Bad, KeyError, TypeError, ValueError, IndexError, np.linalg.LinAlgError) as exc:
         checks.append(CheckResult("file", False, f"malformed abstraction file ({type(exc).__name__}: {exc})"))
-    return CertificateReport(str(p), tuple(checks))
+    return CertificateReport(label, tuple(checks))
 
 
 def _certify_dict(d: dict, checks: list[CheckResult]) -> None:

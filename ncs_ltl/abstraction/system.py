@@ -44,12 +44,11 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
+from .. import __version__, safeio
 from ..config import Scenario
 from ..errors import AbstractionError
 from ..transition_system import TransitionSystem
-
-FORMAT = "ncs_ltl.abstraction/1"
+from .validate import FORMAT, check_abstraction
 
 
 @dataclass(frozen=True, eq=False)
@@ -194,12 +193,7 @@ def save_abstraction(ab: Abstraction, path: str | Path) -> Path:
 def load_abstraction(path: str | Path, scenario: Scenario | None = None) -> Abstraction:
     """Read an abstraction file; with ``scenario``, refuse a file built for another one."""
     p = Path(path)
-    if not p.is_file():
-        raise AbstractionError(f"{p}: no such abstraction file")
-    try:
-        d = json.loads(p.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        raise AbstractionError(f"{p}: not an abstraction file (not JSON)") from None
+    d = safeio.load_json(p, limit=safeio.MAX_ABSTRACTION_BYTES, error=AbstractionError, what="abstraction file")
     try:
         ab = from_json_dict(d)
     except AbstractionError as exc:
@@ -210,8 +204,8 @@ def load_abstraction(path: str | Path, scenario: Scenario | None = None) -> Abst
 
 
 def from_json_dict(d: Any) -> Abstraction:
-    if not isinstance(d, dict) or d.get("format") != FORMAT:
-        raise AbstractionError(f"not an abstraction file (format is not {FORMAT!r})")
+    """The abstraction of a parsed file, after the gate of :mod:`.validate` (schema, consistency, certificate)."""
+    check_abstraction(d)
     try:
         f = lambda x: np.asarray(x, dtype=float)  # noqa: E731
         transitions: dict[tuple[str, str], Transition] = {}
