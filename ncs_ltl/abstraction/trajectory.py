@@ -41,7 +41,8 @@ from scipy import ndimage, sparse
 
 from ..config import AbstractionSettings
 from ..dynamics import LTIModel
-from ..errors import SolverError
+from ..errors import ResourceLimitError, SolverError
+from ..limits import MAX_TRANSITION_STEPS
 from ..geometry import Polytope, distance_to_blocking, gauge_matrix, inner_distance
 
 FloatArray = NDArray[np.float64]
@@ -445,7 +446,11 @@ def steps_for(route: FloatArray, model: LTIModel, U: Polytope, speed_fraction: f
         dirs = np.vstack([np.eye(n), -np.eye(n)])
         reach = float(np.mean(U.support(dirs @ model.B)))
         v_peak = max(0.25 * speed_fraction * reach / slowdown, 1e-9)
-    return max(int(math.ceil(route_length(route) / ((1 - RAMP_FRACTION) * v_peak))), 2)
+    steps = route_length(route) / ((1 - RAMP_FRACTION) * v_peak)
+    if not steps <= MAX_TRANSITION_STEPS:  # checked before any (L+1) x n array of the nominal is allocated
+        raise ResourceLimitError(f"transition: the nominal would need {steps:.3g} steps, more than the "
+                                 f"{MAX_TRANSITION_STEPS} allowed (ncs_ltl.limits.MAX_TRANSITION_STEPS)")
+    return max(int(math.ceil(steps)), 2)
 
 
 def nominal_trajectory(

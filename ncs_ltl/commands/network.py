@@ -27,8 +27,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..abstraction.system import load_abstraction
     from ..ros.network import run_network
 
+    load_abstraction(args.abstraction)  # the gate, in one line here, before any node starts
     extra = {}
     if args.drop:
         extra = {"plant": {"drop_packets": args.drop, "drop_seed": args.seed, "packet_timeout": 0.1},

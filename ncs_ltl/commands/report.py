@@ -93,6 +93,7 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     from ..simulation import SimResult, transmission_lower_bound, verify_run
 
     run = load_run(bag)
+    _check_announcements(run, bag)
     problems: list[str] = []
     if abstraction is not None:
         ab = load_abstraction(abstraction)
@@ -118,6 +119,9 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
 
     X, U = run.trajectory()
     steps = X.shape[0] - 1
+    if X.shape[1] != scenario.n or (steps > 0 and U.shape[1] != scenario.m):
+        raise NcsLtlError(f"{bag}: the ground truth has {X.shape[1]} states and {U.shape[1]} inputs, the scenario "
+                          f"{scenario.n} and {scenario.m}")
     planned_steps = int(plant_start.get("steps", steps))
     if run.bag.truncated:
         problems.append("the bag was cut short (a crashed recorder): the report covers what it holds")
@@ -205,6 +209,40 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         gave_up=str(plant_failed.get("reason", "")) if plant_failed is not None else None,
         controller_instances=int(recording.get("controller_instances", "1") or 1),
     )
+
+
+def _check_announcements(run: Any, bag: str | Path) -> None:
+    """Refuse, in one line, announcements whose fields (as :func:`make_report` reads them) have the wrong type."""
+    from .. import limits
+    from ..ros.bag import BagError
+
+    def integer(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    def number(v: Any) -> bool:
+        return integer(v) or (isinstance(v, float) and np.isfinite(v))
+
+    def names(v: Any) -> bool:
+        return isinstance(v, list) and all(isinstance(x, str) for x in v)
+
+    wanted = {
+        "plan": (lambda v: isinstance(v, dict) and names(v.get("prefix", [])) and names(v.get("cycle", [])),
+                 "a mapping with prefix and cycle lists of region names"),
+        "horizon": (lambda v: integer(v) and 1 <= v <= limits.MAX_HORIZON, f"an integer in [1, {limits.MAX_HORIZON}]"),
+        "steps": (integer, "an integer"), "seed": (integer, "an integer"), "time_scale": (number, "a number"),
+        "counters": (lambda v: isinstance(v, dict) and all(integer(v.get(k, 0)) for k in (
+            "states_sent", "late_steps", "timeouts")) and number(v.get("wall_time_s", 0))
+            and isinstance(v.get("rejected", {}), dict), "a mapping of counts"),
+    }
+    for node, event in (("controller", None), ("controller", "done"), ("plant", "start"), ("plant", "done"),
+                        ("plant", "failed")):
+        info = run.info(node, event) or {}
+        for key, (ok, what) in wanted.items():
+            if key in info and not ok(info[key]):
+                raise BagError(f"{bag}: the {node}'s announcement: {key}: expected {what}, got {str(info[key])[:40]!r}")
+    instances = run.bag.metadata.get("ncs_ltl.recording", {}).get("controller_instances", "1")
+    if not str(instances or "1").isdigit():
+        raise BagError(f"{bag}: the recording metadata: controller_instances is {str(instances)[:40]!r}")
 
 
 def _rejections(counts: dict[str, int]) -> str:

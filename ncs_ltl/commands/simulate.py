@@ -15,6 +15,7 @@ import argparse
 import json
 import sys
 
+from .. import limits
 from ..abstraction.system import load_abstraction
 from ..config import load_scenario
 from ..errors import ScenarioError
@@ -52,9 +53,12 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--seeds: must be at least 1, got {n_seeds}")
     if args.seed < 0:
         raise ScenarioError(f"--seed: must be non-negative, got {args.seed}")
-    if args.horizon is not None and args.horizon < 1:
-        raise ScenarioError(f"--horizon: must be a positive integer, got {args.horizon}")
+    if args.horizon is not None and not 1 <= args.horizon <= limits.MAX_HORIZON:
+        raise ScenarioError(f"--horizon: must be an integer in [1, {limits.MAX_HORIZON}], got {args.horizon}")
     scenario = load_scenario(args.scenario)
+    n_specs, n_dists = (3, 2) if args.all else (1, 1)  # every run is kept for the table and the figures
+    limits.require_memory(f"--steps {args.steps} x {n_seeds} seeds",
+                          limits.simulation_bytes(args.steps, scenario.n, scenario.m, n_specs * n_dists * (n_seeds + 1)))
     if args.abstraction:
         abstraction = load_abstraction(args.abstraction, scenario)
     else:

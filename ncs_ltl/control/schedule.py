@@ -37,6 +37,7 @@ from ..abstraction.system import Abstraction
 from ..config import Scenario, scenario_from_dict
 from ..errors import ControlError, NcsLtlError
 from ..geometry import Polytope, disturbance_reach_support, gauge_matrix
+from ..limits import require_memory
 
 FloatArray = NDArray[np.float64]
 
@@ -353,10 +354,15 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     if Zv.ndim != 2 or Zv.shape[1] != n:
         raise ControlError(f"abstraction: Z_vertices must have {n} columns")
     z_shape = _shape_for(sc.Z, Zv)
+    pre_pairs, cyc_pairs = plan_pairs(prefix, cycle)
+    # Each tube slot tabulates its reach supports over 0..H: check the memory before any table is built.
+    slots = sum((t.L + 1) * len(t.samples) if (t := abstraction.transitions.get(pr)) is not None else 1
+                for pr in set(pre_pairs + cyc_pairs))
+    rows = max([Hz.shape[0]] + [r.polytope.H.shape[0] for r in sc.regions])
+    require_memory(f"horizon: H = {horizon}", 8.0 * (slots + 1) * (horizon + 1) * rows)
     S_z = disturbance_reach_support(abstraction.A, sc.W, Hz, horizon)
     Bt = abstraction.B.T
 
-    pre_pairs, cyc_pairs = plan_pairs(prefix, cycle)
     cache: dict[tuple[str, str], PairTubes] = {}
     pairs: list[PairTubes] = []
     for pair in pre_pairs + cyc_pairs:

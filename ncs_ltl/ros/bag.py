@@ -45,6 +45,7 @@ from mcap_ros2 import __version__ as _MCAP_ROS2_VERSION
 from mcap_ros2._dynamic import serialize_dynamic
 from mcap_ros2.decoder import DecoderFactory
 
+from .. import safeio
 from ..errors import NcsLtlError
 
 try:  # the MCAP writer's zstd support; its error type is caught when reading a damaged chunk
@@ -397,32 +398,39 @@ class Bag:
         msgs = self.on(topic)
         if not msgs:
             return []
-        schema = self._schemas[topic]
-        decoder = DecoderFactory().decoder_for(MessageEncoding.CDR, schema)
+        schema = self._schemas.get(topic)
+        if schema is None:
+            raise BagError(f"{self.path}: {topic} has messages but no schema")
         try:
+            decoder = DecoderFactory().decoder_for(MessageEncoding.CDR, schema)
             return [decoder(m.data) for m in msgs]
         except Exception as exc:  # the CDR decoder raises plain errors on corrupt data
             raise BagError(f"{self.path}: cannot decode a {schema.name} message on {topic} ({exc})") from None
 
 
 def bag_file(path: str | Path) -> Path:
-    """The MCAP file of a bag folder (from its ``metadata.yaml``), or ``path`` itself if it is a file."""
+    """The MCAP file of a bag folder (from its ``metadata.yaml``), or ``path`` itself if it is a file.
+
+    A damaged ``metadata.yaml`` is passed over (the MCAP file holds the data);
+    only regular files inside the folder are taken, so a directory named like
+    the ``.mcap`` or a path out of the folder is never opened.
+    """
     p = Path(path)
     if p.is_file():
         return p
     if not p.is_dir():
-        raise BagError(f"{p}: no such bag")
-    meta = p / METADATA_FILE
-    if meta.is_file():
+        raise BagError(f"{p}: no such bag" if not p.exists() else f"{p}: neither a bag folder nor a file")
+    if (p / METADATA_FILE).is_file():
         try:
-            info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-            files = [p / f for f in info.get("relative_file_paths", [])]
-            files = [f for f in files if f.is_file()]
+            info = read_metadata_yaml(p)
+            names = info.get("relative_file_paths", [])
+            files = [p / f for f in (names if isinstance(names, list) else []) if isinstance(f, str)]
+            files = [f for f in files if f.is_file() and f.resolve().parent == p.resolve()]
             if files:
                 return files[0]
-        except (yaml.YAMLError, KeyError, TypeError):
+        except BagError:
             pass
-    found = sorted(p.glob("*.mcap"))
+    found = [f for f in sorted(p.glob("*.mcap")) if f.is_file()]
     if not found:
         raise BagError(f"{p}: no .mcap file in the bag folder")
     return found[0]
@@ -438,7 +446,11 @@ def read_bag(path: str | Path) -> Bag:
     metadata: dict[str, dict[str, str]] = {}
     truncated = False
     header_seen = False
-    with open(f, "rb") as fh:
+    try:
+        fh = open(f, "rb")
+    except OSError as exc:
+        raise BagError(f"{f}: cannot open the MCAP file ({exc.strerror})") from None
+    with fh:
         reader = StreamReader(fh, validate_crcs=True)
         records: Iterator[Any] = iter(reader.records)
         while True:
@@ -472,20 +484,22 @@ def read_bag(path: str | Path) -> Bag:
     qos = {}
     for c in channels.values():
         try:
-            qos[c.topic] = yaml.safe_load(c.metadata.get("offered_qos_profiles", "")) or []
-        except yaml.YAMLError:
+            qos[c.topic] = safeio.parse_yaml(c.metadata.get("offered_qos_profiles", ""), where=c.topic,
+                                             error=BagError) or []
+        except BagError:
             qos[c.topic] = []
     by_topic = {c.topic: schemas[c.schema_id] for c in channels.values() if c.schema_id in schemas}
     return Bag(f, tuple(messages), topics, qos, attachments, metadata, truncated, by_topic)
 
 
 def read_metadata_yaml(path: str | Path) -> dict[str, Any]:
-    """The ``rosbag2_bagfile_information`` mapping of a bag folder."""
+    """The ``rosbag2_bagfile_information`` mapping of a bag folder (read bounded and strict: :mod:`ncs_ltl.safeio`)."""
     meta = Path(path) / METADATA_FILE
-    try:
-        return yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
-    except (OSError, yaml.YAMLError, KeyError, TypeError):
-        raise BagError(f"{meta}: missing or not a rosbag2 metadata file") from None
+    doc = safeio.load_yaml(meta, limit=safeio.MAX_SMALL_FILE_BYTES, error=BagError, what="rosbag2 metadata file")
+    info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
+    if not isinstance(info, dict):
+        raise BagError(f"{meta}: not a rosbag2 metadata file (no rosbag2_bagfile_information mapping)")
+    return info
 
 
 def iter_topics(bag: Bag, topics: Iterable[str]) -> Iterator[BagMessage]:
@@ -575,8 +589,11 @@ class RecordedRun:
         missing = [k for k in range(N + 1) if k not in by_k]
         if missing:
             raise BagError(f"{self.bag.path}: ground truth misses step {missing[0]} (of 0..{N})")
-        X = np.vstack([by_k[k].x for k in range(N + 1)])
-        U = np.vstack([by_k[k].u for k in range(N)]) if N > 0 else np.zeros((0, 0))
+        try:
+            X = np.vstack([by_k[k].x for k in range(N + 1)])
+            U = np.vstack([by_k[k].u for k in range(N)]) if N > 0 else np.zeros((0, 0))
+        except ValueError:
+            raise BagError(f"{self.bag.path}: ground truth states or inputs of different sizes") from None
         return X, U
 
 
@@ -593,18 +610,27 @@ def load_run(path: str | Path) -> RecordedRun:
             continue
     period_ns = None
     for node, _, values in infos:
-        if node in ("plant", "controller") and isinstance(values.get("period_ns"), int):
-            period_ns = int(values["period_ns"])
+        v = values.get("period_ns")
+        if node in ("plant", "controller") and isinstance(v, int) and not isinstance(v, bool):
+            if v <= 0:
+                raise BagError(f"{bag.path}: the {node} announced a period of {v} ns")
+            period_ns = int(v)
     abstraction_json = None
     if "abstraction.json" in bag.attachments:
-        try:
-            abstraction_json = json.loads(bag.attachments["abstraction.json"])
-        except (ValueError, UnicodeDecodeError):
-            raise BagError(f"{bag.path}: the stored abstraction is not JSON") from None
+        where = f"{bag.path}: the stored abstraction"
+        data = bag.attachments["abstraction.json"]
+        if len(data) > safeio.MAX_ABSTRACTION_BYTES:
+            raise BagError(f"{where} is larger than {safeio.MAX_ABSTRACTION_BYTES} bytes")
+        abstraction_json = safeio.parse_json(safeio.decode_text(data, where=where, error=BagError), where=where,
+                                             error=BagError)
     if period_ns is None and abstraction_json is not None:
         from ..config import scenario_from_dict
+        from ..errors import ScenarioError
 
-        period_ns = M.step_period_ns(scenario_from_dict(abstraction_json["scenario"]).model.period)
+        try:
+            period_ns = M.step_period_ns(scenario_from_dict(abstraction_json["scenario"]).model.period)
+        except (KeyError, TypeError, ScenarioError, M.MessageError) as exc:
+            raise BagError(f"{bag.path}: the stored abstraction has no valid scenario ({exc})") from None
     if period_ns is None:
         raise BagError(f"{bag.path}: no plant or controller announcement and no abstraction: not a run of ncs_ltl")
     undecodable = {M.TOPIC_STATE: 0, M.TOPIC_PACKET: 0, M.TOPIC_GROUND_TRUTH: 0}

@@ -55,6 +55,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .. import safeio
 from ..errors import NcsLtlError
 from ..geometry import TOL, Polytope
 
@@ -351,11 +352,15 @@ def info_from_msg(msg: Any) -> tuple[str, str, dict[str, Any]]:
         raise MessageError("malformed", "run_info must have one status named ncs_ltl/<node>")
     values: dict[str, Any] = {}
     for kv in status[0].values:
-        try:
-            values[str(kv.key)] = json.loads(kv.value)
-        except (json.JSONDecodeError, TypeError):
+        try:  # bounded and strict (no NaN, no 10,000-deep nesting): the values come off the wire
+            values[str(kv.key)] = safeio.parse_json(str(kv.value), where=str(kv.key), error=_NotJson)
+        except _NotJson:
             values[str(kv.key)] = str(kv.value)
     return str(status[0].name)[len("ncs_ltl/"):], str(status[0].message), values
+
+
+class _NotJson(NcsLtlError):
+    """A run-info value that is not (bounded, finite) JSON: it is kept as text."""
 
 
 # ---------------------------------------------------------------- validation (pure)

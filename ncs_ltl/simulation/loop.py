@@ -18,6 +18,7 @@ from ..abstraction.system import Abstraction
 from ..config import Scenario
 from ..control.self_triggered import STATUS_OK, SelfTriggeredController
 from ..errors import ControlError
+from ..limits import require_memory, simulation_bytes
 from .disturbance import make_disturbance
 from .plant import Plant
 
@@ -126,6 +127,7 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
         raise ControlError(f"steps: expected a non-negative integer, got {steps!r}")
     steps = int(steps)
+    require_memory(f"steps: {steps} steps", simulation_bytes(steps, scenario.n, scenario.m))
     abstraction.check_scenario(scenario)
     prefix, cycle = lasso_of(plan)
     H = scenario.horizon if horizon is None else horizon
