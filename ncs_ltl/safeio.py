@@ -262,8 +262,9 @@ def _expanded_size(root: Node, limit: int) -> None:
 def parse_yaml(text: str, *, where: str, error: ErrorType, max_depth: int = MAX_DEPTH,
                max_nodes: int = MAX_YAML_NODES) -> Any:
     """One YAML document as plain Python data (see the module docstring for what is refused)."""
-    loader = _StrictLoader(text, max_depth, max_nodes)
+    loader = None
     try:
+        loader = _StrictLoader(text, max_depth, max_nodes)  # its reader refuses non-printable characters at once
         node = loader.get_single_node()
         if node is None:
             return None
@@ -282,7 +283,8 @@ def parse_yaml(text: str, *, where: str, error: ErrorType, max_depth: int = MAX_
     except (ValueError, OverflowError) as exc:  # a number PyYAML's grammar accepts and Python cannot convert
         raise error(f"{where}: refused: {exc}") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
 
 
 # ---------------------------------------------------------------- JSON
@@ -293,6 +295,9 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict:
             raise _Refused(f"duplicate key {k!r}")
         d[k] = v
     return d
+
+
+_BIG_EXPONENT = re.compile(r"[eE][-+]?0*[1-9][0-9]{2,}")
 
 
 def _finite_float(text: str) -> float:
@@ -314,9 +319,11 @@ def _no_constant(name: str) -> Any:
 
 def parse_json(text: str, *, where: str, error: ErrorType, max_depth: int = MAX_DEPTH) -> Any:
     """One JSON document as plain Python data (see the module docstring for what is refused)."""
+    # A float overflows only with an exponent of three digits or more; without one, no per-number hook is needed.
+    hooks = {"parse_float": _finite_float} if _BIG_EXPONENT.search(text) else {}
     try:
-        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_float=_finite_float,
-                          parse_int=_bounded_int, parse_constant=_no_constant)
+        data = json.loads(text, object_pairs_hook=_no_duplicates, parse_int=_bounded_int,
+                          parse_constant=_no_constant, **hooks)
     except _Refused as exc:
         raise error(f"{where}: refused: {exc.problem}") from None
     except RecursionError:

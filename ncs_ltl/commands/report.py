@@ -135,6 +135,9 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
             problems.append(f"the bag holds {len(run.states)} state messages, the plant sent {states_announced}")
     else:
         problems.append("no 'done' announcement of the plant: the run did not finish while recording")
+    packets_announced = (run.info("controller", "done") or {}).get("counters", {}).get("packets_sent")
+    if isinstance(packets_announced, int) and len(run.packets) < packets_announced:
+        problems.append(f"the bag holds {len(run.packets)} packets, the controller sent {packets_announced}")
     counters = (plant_done or {}).get("counters", {})
     if plant_failed is not None:
         problems.append(f"the plant gave up: {plant_failed.get('reason', '?')}")
