@@ -226,7 +226,8 @@ _StrictLoader.add_implicit_resolver(_TAG + "int", re.compile(r"^(?:[-+]?[0-9]+|0
                                     list("-+0123456789"))
 _StrictLoader.add_implicit_resolver(
     _TAG + "float",
-    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
+    re.compile(r"^(?:[-+]?(?:\.[0-9]+|[0-9]+(?:\.[0-9]*)?)(?:[eE][-+]?[0-9]+)?"
+               r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
     list("-+0123456789."))
 _StrictLoader.add_implicit_resolver(_TAG + "null", re.compile(r"^(?:~|null|Null|NULL|)$"), ["~", "n", "N", ""])
 
@@ -279,7 +280,8 @@ def parse_yaml(text: str, *, where: str, error: ErrorType, max_depth: int = MAX_
         problem = (exc.problem or exc.context or "syntax error").splitlines()[0]
         raise error(f"{where}: not valid YAML{at}: {problem}") from None
     except yaml.YAMLError as exc:
-        raise error(f"{where}: not valid YAML: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}") from None
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise error(f"{where}: not valid YAML: {first}") from None
     except (ValueError, OverflowError) as exc:  # a number PyYAML's grammar accepts and Python cannot convert
         raise error(f"{where}: refused: {exc}") from None
     finally:

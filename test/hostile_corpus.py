@@ -213,8 +213,8 @@ def scenario_cases(base_text: str, seed: int = SEED) -> list[Case]:
     data("dim_9", lambda d: d["dynamics"]["continuous"].update(A=[[0.0] * 9] * 9, B=[[1.0] * 2] * 9), needle="9 states")
     data("H_10000_rows", lambda d: _set(d, ("regions", "R1"), {"H": [[1.0, 0.0]] * 10000, "b": [1.0] * 10000}),
          needle="rows")
-    data("regions_40", lambda d: d["regions"].update({f"S{i}": {"box": [[-5 + 0.2 * i, -4.9 + 0.2 * i], [4.7, 4.8]]}
-                                                       for i in range(40)}), needle="regions")
+    many = {f"S{i}": {"box": [[-5 + 0.2 * i, -4.9 + 0.2 * i], [4.7, 4.8]]} for i in range(40)}
+    data("regions_40", lambda d: d["regions"].update(many), needle="regions")
     data("seed_2_40", lambda d: d["abstraction"].update(seed=2**40), needle="seed")
     data("seed_text", lambda d: d["abstraction"].update(seed="abc"), needle="seed")
     data("planner_iterations_1e12", lambda d: d["abstraction"].update(planner_iterations=10**12),

@@ -196,8 +196,8 @@ def commands(kind: str, path: Path, w: dict, case: H.Case | None, out: Path) -> 
             "plant node": lambda: run_node(ctx, PlantNode, [ab]),
         }
         if case is not None and case.expect != H.SAME:  # on a good file it would start three processes
-            cmds["network"] = lambda: run_cli(["network", p, "--formula", H.SMALL_FORMULA, "--bag", str(out / "net_bag"),
-                                               "--steps", "10"])
+            cmds["network"] = lambda: run_cli(["network", p, "--formula", H.SMALL_FORMULA,
+                                               "--bag", str(out / "net_bag"), "--steps", "10"])
         return cmds
     return {
         "report": lambda: run_cli(["report", p, "--no-figure", "--json"]),
@@ -316,7 +316,8 @@ def print_counts(counts: Counter, cases: list[H.Case], wall: float) -> None:
     for k in kinds:
         runs = sum(v for (kk, lab), v in counts.items() if kk == k and lab not in ("inputs", "slowest_s"))
         print(f"{k:<12} {counts[(k, 'inputs')]:>6} {runs:>5} {counts[(k, 'error')]:>10} {counts[(k, 'verdict')]:>9} "
-              f"{counts[(k, 'same')]:>7} {counts[(k, 'ok')]:>4} {counts[(k, 'wrong')]:>5} {counts[(k, 'crash')]:>5} {counts[(k, 'slow')]:>4} "
+              f"{counts[(k, 'same')]:>7} {counts[(k, 'ok')]:>4} {counts[(k, 'wrong')]:>5} {counts[(k, 'crash')]:>5} "
+              f"{counts[(k, 'slow')]:>4} "
               f"{counts[(k, 'slowest_s')]:>7.2f}s  " + ", ".join(f"{v} {e}" for e, v in sorted(expects[k].items())))
 
 
@@ -353,8 +354,8 @@ def test_real_processes_print_one_line(world, tmp_path):
     runs = [
         (("scenario", "yaml_bomb"), lambda p: ["-m", "ncs_ltl.cli", "abstract", str(p), "-o", "x.json"], "ncs-ltl"),
         (("abstraction", "W_forged_digest_recomputed"), lambda p: ["-m", "ncs_ltl.cli", "certify", str(p)], None),
-        (("abstraction", "exists_text"), lambda p: ["-m", "ncs_ltl.ros.controller_node", "--ros-args", "-p",
-                                                   f"abstraction:={p}"], "controller"),
+        (("abstraction", "exists_text"),
+         lambda p: ["-m", "ncs_ltl.ros.controller_node", "--ros-args", "-p", f"abstraction:={p}"], "controller"),
         (("bag", "mcap_is_a_directory"), lambda p: ["-m", "ncs_ltl.cli", "report", str(p)], "ncs-ltl"),
     ]
     for i, (key, argv, prog) in enumerate(runs):

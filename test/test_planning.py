@@ -329,8 +329,8 @@ def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys, spec, paper_abstracti
 
 
 def test_cli_no_plan_and_missing_file(tmp_path, capsys, paper_abstraction_path):
-    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path, drop={("R3", "R4"), ("R4", "R4"), ("R1", "R4"),
-                                                                                        ("R2", "R4")})
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path,
+                                    drop={("R3", "R4"), ("R4", "R4"), ("R1", "R4"), ("R2", "R4")})
     assert cli.main(["plan", str(path), "--spec", PHI3]) == 2
     err = capsys.readouterr().err
     assert "no plan" in err and err.count("\n") == 1

@@ -57,8 +57,9 @@ def run(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--horizon: must be an integer in [1, {limits.MAX_HORIZON}], got {args.horizon}")
     scenario = load_scenario(args.scenario)
     n_specs, n_dists = (3, 2) if args.all else (1, 1)  # every run is kept for the table and the figures
+    runs = n_specs * n_dists * (n_seeds + 1)
     limits.require_memory(f"--steps {args.steps} x {n_seeds} seeds",
-                          limits.simulation_bytes(args.steps, scenario.n, scenario.m, n_specs * n_dists * (n_seeds + 1)))
+                          limits.simulation_bytes(args.steps, scenario.n, scenario.m, runs))
     if args.abstraction:
         abstraction = load_abstraction(args.abstraction, scenario)
     else:

@@ -26,7 +26,6 @@ Run with ``ros2 run ncs_ltl controller --ros-args --params-file config/controlle
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import sys
 import time
@@ -37,6 +36,7 @@ import numpy as np
 from rclpy.node import Node
 from rclpy.task import Future
 
+from .. import safeio
 from ..abstraction.system import load_abstraction
 from ..control import SelfTriggeredController
 from ..control.optimized import STRATEGIES
@@ -63,11 +63,12 @@ def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ..
     """Prefix, cycle and formula from a plan file; the plan must satisfy its formula (checked with Spot)."""
     from ..planning.ltl import accepts
 
+    d = safeio.load_json(path, limit=safeio.MAX_SMALL_FILE_BYTES, what="plan file",
+                         error=lambda msg: NodeParameterError(f"parameter 'plan': {msg}"))
     try:
-        d = json.loads(path.read_text())
         prefix, cycle = tuple(str(r) for r in d["prefix"]), tuple(str(r) for r in d["cycle"])
         formula = str(d.get("formula") or formula)
-    except (OSError, ValueError, KeyError, TypeError):
+    except (AttributeError, KeyError, TypeError):
         raise NodeParameterError(f"parameter 'plan': {path}: not a plan file (JSON with prefix and cycle)") from None
     if not cycle:
         raise NodeParameterError(f"parameter 'plan': {path}: the cycle is empty")
