@@ -10,6 +10,10 @@
   <maintainer email="ncs-ltl@example.org">ncs_ltl developers</maintainer>
   <license>Apache-2.0</license>
 
+  <!-- Run-time dependencies. setup.py's install_requires and its 'ros' extra list the same for pip
+       (test/test_dependencies.py checks that every import is declared there). Every key below has a
+       rosdep rule for Jazzy on Ubuntu Noble (checked against ros/rosdistro: jazzy/distribution.yaml,
+       rosdep/python.yaml, rosdep/base.yaml). -->
   <exec_depend>rclpy</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
@@ -23,12 +27,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- Python packages from PyPI (pip rosdep keys): OSQP, OMPL 2 bindings, Spot, MCAP. -->
-  <exec_depend>python3-osqp-pip</exec_depend>
-  <exec_depend>python3-ompl-pip</exec_depend>
-  <exec_depend>python3-spottl-pip</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
-  <exec_depend>python3-mcap-ros2-support-pip</exec_depend>
+  <!-- A pip rule in rosdep/python.yaml; it brings mcap (and mcap's zstandard) with it. -->
+  <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- No rosdep key exists for these (none for osqp, ompl's Python bindings, spottl, mcap, zstandard or
+       highspy): install them with pip, as the README says:
+         pip install 'osqp>=1.0,<2' 'ompl>=2.0,<3' 'spottl>=2.13,<2.14' 'highspy>=1.16,<2' 'mcap>=1.2,<2' 'zstandard>=0.21,<1'
+       They are deliberately not listed as exec_depend, so that rosdep resolves this file. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>

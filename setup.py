@@ -6,18 +6,26 @@ from setuptools import find_packages, setup
 
 package_name = "ncs_ltl"
 
+# Every distribution the package imports at run time is listed here (test/test_dependencies.py checks
+# the imports of ncs_ltl/ against CORE and, for ncs_ltl/ros/, ROS); package.xml says which have rosdep keys.
 CORE = [
     "numpy>=1.26,<3",
     "scipy>=1.11,<2",
     "osqp>=1.0,<2",
     "ompl>=2.0,<3",
     "spottl>=2.13,<2.14",
+    "highspy>=1.16,<2",  # control/optimized.py (the LP of the optimised packets), tested with 1.16
     "mcap>=1.2,<2",
     "mcap-ros2-support>=0.5,<0.7",
+    "zstandard>=0.21,<1",  # ros/bag.py (the error type of a damaged zstd chunk)
     "matplotlib>=3.8,<4",
     "PyYAML>=6,<7",
     "tqdm>=4.66,<5",
 ]
+# From PyPI wheels; in a ROS 2 Jazzy install these come from the distro instead (package.xml).
+ROS = ["ros-jazzy-rclpy[fastrtps]>=7.1,<8", "ros-jazzy-common-interfaces>=5.3,<6"]
+# The tests only; cvxpy is for benchmarks/bench_abstraction.py's comparison.
+TEST = ["pytest>=8,<10", "hypothesis>=6.100,<7", "cvxpy>=1.5,<2"]
 
 setup(
     name=package_name,
@@ -33,11 +41,7 @@ setup(
     ],
     python_requires=">=3.10",
     install_requires=CORE,
-    extras_require={
-        # From PyPI wheels; in a ROS 2 Jazzy install these come from the distro instead.
-        "ros": ["ros-jazzy-rclpy[fastrtps]>=7.1,<8", "ros-jazzy-common-interfaces>=5.3,<6"],
-        "test": ["pytest>=8,<10", "hypothesis>=6.100,<7", "cvxpy>=1.5,<2"],
-    },
+    extras_require={"ros": ROS, "test": TEST},
     zip_safe=True,
     maintainer="ncs_ltl developers",
     maintainer_email="ncs-ltl@example.org",
