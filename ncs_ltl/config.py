@@ -356,12 +356,14 @@ def _dynamics(value: Any) -> LTIModel:
     if kind == "discrete":
         period = d.get("period", 0.0)
         if not (period == 0 or _positive_number(period)):
-            raise ScenarioError("dynamics.period: must be a non-negative number")
+            raise ScenarioError(f"dynamics.period: must be a non-negative number (at most {limits.MAX_ABS_VALUE:g}), "
+                                f"got {period!r}")
         limits.check_discretisation(A, B, "dynamics.discrete")
         return LTIModel(A, B, float(period))
     period = d.get("period")
     if not _positive_number(period):
-        raise ScenarioError("dynamics.period: a positive sampling period is needed for a continuous model")
+        raise ScenarioError(f"dynamics.period: a positive sampling period (at most {limits.MAX_ABS_VALUE:g} s) is "
+                            f"needed for a continuous model, got {period!r}")
     with np.errstate(all="ignore"), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # an overflowing expm is refused just below, not printed
         model = zero_order_hold(A, B, float(period))
@@ -382,7 +384,8 @@ def _polytope(value: Any, where: str, dim: int) -> Polytope:
         elif "linf" in d:
             r = d["linf"]
             if not _positive_number(r):
-                raise ScenarioError(f"{where}.linf: must be a positive number")
+                raise ScenarioError(f"{where}.linf: must be a positive number (at most {limits.MAX_ABS_VALUE:g}), "
+                                    f"got {r!r}")
             P = Polytope.from_box(-float(r) * np.ones(dim), float(r) * np.ones(dim))
         elif "vertices" in d:
             P = Polytope.from_vertices(_matrix(d["vertices"], f"{where}.vertices", cols=dim))

@@ -97,18 +97,18 @@ def read_text(path: str | Path, *, limit: int, error: ErrorType, what: str = "fi
     except OSError as exc:
         raise error(f"{p}: cannot read the {what} ({exc.strerror})") from None
     if stat.S_ISDIR(st.st_mode):
-        raise error(f"{p}: is a directory, not a {what}")
+        raise error(f"{p}: is a directory, not {_a(what)}")
     if not stat.S_ISREG(st.st_mode):
-        raise error(f"{p}: is not a regular file (a device or a pipe), not a {what}")
+        raise error(f"{p}: is not a regular file (a device or a pipe), not {_a(what)}")
     if st.st_size > limit:
-        raise error(f"{p}: {_size(st.st_size)}, more than the {_size(limit)} a {what} may have")
+        raise error(f"{p}: {_size(st.st_size)}, more than the {_size(limit)} {_a(what)} may have")
     try:
         with open(p, "rb") as fh:
             data = fh.read(limit + 1)
     except OSError as exc:
         raise error(f"{p}: cannot read the {what} ({exc.strerror})") from None
     if len(data) > limit:  # it grew while we looked
-        raise error(f"{p}: more than the {_size(limit)} a {what} may have")
+        raise error(f"{p}: more than the {_size(limit)} {_a(what)} may have")
     return decode_text(data, where=str(p), error=error)
 
 
@@ -124,6 +124,10 @@ def decode_text(data: bytes, *, where: str, error: ErrorType) -> str:
     if "\x00" in text:
         raise error(f"{where}: holds NUL characters (a binary or UTF-16 file, not UTF-8 text)")
     return text
+
+
+def _a(what: str) -> str:
+    return ("an " if what[:1] in "aeiou" else "a ") + what
 
 
 def _size(n: int) -> str:
