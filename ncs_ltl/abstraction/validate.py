@@ -20,10 +20,11 @@ nodes and the report on a bag's stored abstraction). It refuses, with one
    independent numpy-only re-check of every tube, the model and the digest).
 
 The certificate is run at every load rather than trusting a stored hash:
-it costs 0.04 s on the paper's example (measured on a shared machine; loading
-the file costs about as much), and a hash that ``certify`` writes next to a file
-proves nothing against someone who can rewrite the file (W forged and the
-digest recomputed), since there is no secret.
+on the paper's example it costs about 12 ms of a 170 ms load, the stored
+scenario's validation being the larger part (``benchmarks/bench_gate.py``,
+measured on a shared machine), and a hash that ``certify`` wrote next to a
+file proves nothing against someone who can rewrite the file (W forged and
+the digest recomputed), since there is no secret.
 
 :func:`check_document` is steps 1 to 3 alone, for ``ncs-ltl certify``, which
 reports the certificate's checks itself.
