@@ -54,8 +54,8 @@ def main() -> None:
         size = path.stat().st_size
         doc = safeio.load_json(path, limit=safeio.MAX_ABSTRACTION_BYTES, error=AbstractionError)
         stages = {
-            "parse (bounded JSON)": lambda: safeio.load_json(path, limit=safeio.MAX_ABSTRACTION_BYTES,
-                                                              error=AbstractionError),
+            "parse (bounded JSON)": lambda: safeio.load_json(
+                path, limit=safeio.MAX_ABSTRACTION_BYTES, error=AbstractionError),
             "schema + consistency": lambda: _consistency(_check_object(SCHEMA, doc, "", {})),
             "stored scenario": lambda: scenario_from_dict(doc["scenario"]),
             "certificate": lambda: certify_dict(doc),
