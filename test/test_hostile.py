@@ -6,8 +6,9 @@ run through:
 
 - scenarios: ``abstract`` (the slow build only for the harmless cases marked
   ``build``), ``simulate --abstraction <the example's>``, ``demo --scenario``
-  (refused cases only: it would run the whole pipeline) and the plant node's
-  load path (``scenario`` parameter);
+  (a fixed quarter of the refused cases: it reads the file as ``abstract``
+  does, and on a good file it would run the whole pipeline) and the plant
+  node's load path (``scenario`` parameter);
 - abstraction files: ``certify``, ``plan``, ``simulate --abstraction``,
   ``report <bag> --abstraction``, ``network`` (which refuses before starting a
   node) and the controller and plant nodes' load path;
@@ -35,6 +36,7 @@ import subprocess
 import sys
 import time
 import traceback
+import zlib
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -180,7 +182,7 @@ def commands(kind: str, path: Path, w: dict, case: H.Case | None, out: Path) -> 
         if case is not None and (case.expect != H.SAME or case.build):
             cmds["abstract"] = lambda: run_cli(["abstract", p, "-o", str(out / "ab.json"), "--no-progress"],
                                                BUILD_DEADLINE_S if case.build else DEADLINE_S)
-        if case is not None and case.expect != H.SAME and not case.name.startswith("leaf"):
+        if case is not None and case.expect != H.SAME and zlib.crc32(case.name.encode()) % 4 == 0:
             cmds["demo"] = lambda: run_cli(["demo", "--scenario", p, "--out", str(out / "demo"), "--no-network",
                                             "--steps", "10"])
         return cmds
