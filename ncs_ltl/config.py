@@ -437,7 +437,8 @@ def _settings(value: Any) -> AbstractionSettings:
     if not 0 <= s.seed <= limits.MAX_SEED:
         raise ScenarioError(f"abstraction.seed: must be an integer in [0, {limits.MAX_SEED}]")
     for key, top in (("planner_iterations", limits.MAX_PLANNER_ITERATIONS), ("planner_time", limits.MAX_PLANNER_TIME),
-                     ("max_cover_samples", limits.MAX_COVER_SAMPLES), ("nominal_speed", limits.MAX_ABS_VALUE)):
+                     ("max_cover_samples", limits.MAX_COVER_SAMPLES), ("nominal_speed", limits.MAX_ABS_VALUE),
+                     ("tube_weight", limits.MAX_ABS_VALUE), ("margin_weight", limits.MAX_ABS_VALUE)):
         if getattr(s, key) > top:
             raise ScenarioError(f"abstraction.{key}: at most {top:g}, got {getattr(s, key)!r}")
     if s.planner not in ("rrtstar", "rrt", "rrtconnect"):

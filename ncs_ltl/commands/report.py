@@ -98,7 +98,10 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     if abstraction is not None:
         ab = load_abstraction(abstraction)
     elif run.abstraction_json is not None:
-        ab = from_json_dict(run.abstraction_json)
+        try:
+            ab = from_json_dict(run.abstraction_json)
+        except NcsLtlError as exc:
+            raise NcsLtlError(f"{bag}: the abstraction stored in the bag: {exc}") from None
     else:
         raise NcsLtlError(f"{bag}: the bag holds no abstraction; give one with --abstraction")
     scenario = scenario_from_dict(ab.scenario_raw)
