@@ -15,6 +15,7 @@ import itertools
 import numpy as np
 import pytest
 
+from ncs_ltl.abstraction.costs import attach_costs
 from ncs_ltl.abstraction.system import (Abstraction, SelfLoop, Transition, TubeSample, load_abstraction,
                                         save_abstraction)
 from ncs_ltl.config import scenario_from_dict
@@ -97,6 +98,7 @@ def toy_abstraction(z: str = "box", hexagon: bool = False, multi: bool = False, 
         UV = np.array([Binv @ (c + 0.5 * (v - c) - sc.model.A @ v) for v in V])
         loops[r.name] = SelfLoop(r.name, r.name not in no_loop, "toy: left out" if r.name in no_loop else None,
                                  V, UV)
+    transitions, loops = attach_costs(sc, transitions, loops)  # stored costs, as a build writes them
     ab = Abstraction(scenario_digest=sc.digest, scenario_raw=sc.raw, A=sc.model.A, B=sc.model.B, Z_vertices=Zv,
                      states=tuple(r.name for r in sc.regions), labels={r.name: r.proposition for r in sc.regions},
                      init="R1", transitions=transitions, self_loops=loops)

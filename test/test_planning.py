@@ -19,7 +19,7 @@ import pytest
 import spot
 
 from ncs_ltl import cli
-from ncs_ltl.abstraction.system import Abstraction, SelfLoop, Transition, load_abstraction, save_abstraction
+from ncs_ltl.abstraction.system import Abstraction, SelfLoop, Transition, load_abstraction
 from ncs_ltl.errors import PlanningError
 from ncs_ltl.planning import COSTS, Plan, accepts, check_formula, plan
 from ncs_ltl.transition_system import TransitionSystem
@@ -130,8 +130,8 @@ def test_plan_is_frozen_and_serialises(example):
         p.regions_at(-1)
 
 
-def test_plan_accepts_an_abstraction(tmp_path):
-    path = save_example_abstraction(tmp_path / "ab.json", drop={("R3", "R4")})
+def test_plan_accepts_an_abstraction(tmp_path, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path, drop={("R3", "R4")})
     ab = load_abstraction(path)
     p = plan(ab, PHI3, "hops")
     ts = ab.transition_system()
@@ -329,8 +329,8 @@ def test_cycle_cost_comes_before_prefix_cost():
     assert len(plan(ts, formula, "hops").cycle) == 2
 
 
-def test_steps_and_transmissions_costs_on_a_stored_abstraction(tmp_path):
-    ab = load_abstraction(save_example_abstraction(tmp_path / "ab.json"))
+def test_steps_and_transmissions_costs_on_a_stored_abstraction():
+    ab = toy_abstraction()
     ts = ab.transition_system()
     for cost, per_edge in (("steps", FILE_L), ("transmissions", FILE_TX)):
         p = plan(ab, PHI1, cost)
@@ -341,6 +341,10 @@ def test_steps_and_transmissions_costs_on_a_stored_abstraction(tmp_path):
     stay = plan(ab, PHI3, "transmissions")
     assert stay.cycle == ("R4",) and stay.cycle_cost == pytest.approx(1 / 3) and stay.prefix_cost == 10 + 10
     assert plan(ts, PHI1).cost == "hops"  # a bare transition system has no costs
+    old = toy_abstraction(stored_costs=False)  # an abstraction without stored costs: steps only
+    with pytest.raises(PlanningError, match="stores no transmission costs"):
+        plan(old, PHI1, "transmissions")
+    assert plan(old, PHI1, "steps").cycle_cost == sum(FILE_L.values())
     with pytest.raises(PlanningError, match="needs an abstraction"):
         plan(ts, PHI1, "steps")
     for bad in ("", "Steps", 3, "fuel"):
@@ -433,16 +437,17 @@ def test_accepts_writes_full_assignments():
 
 
 # --------------------------------------------------------------------- CLI
-#: Stored costs of the example-like file below: cheap one way round (R1 R2 R3 R4), dear the other.
+#: Stored costs of the example-like toy below: cheap one way round (R1 R2 R3 R4), dear the other.
 FILE_L = {("R1", "R2"): 100, ("R2", "R3"): 100, ("R3", "R4"): 100, ("R4", "R1"): 100}
 FILE_TX = {("R1", "R2"): 10, ("R2", "R3"): 10, ("R3", "R4"): 10, ("R4", "R1"): 10}
 
 
-def save_example_abstraction(path, drop=frozenset(), stored_costs=True):
-    """An abstraction file with the example's transition system (no tubes: planning needs none).
+def toy_abstraction(drop=frozenset(), stored_costs=True):
+    """An in-memory abstraction with the example's transition system and made-up costs (no tubes).
 
     Its transitions have ``L`` (from FILE_L, else 300) and, with ``stored_costs``, a stored
-    ``transmissions_lower_bound`` (from FILE_TX, else 50; a stay 1/3 per step).
+    ``transmissions_lower_bound`` (from FILE_TX, else 50; a stay 1/3 per step). It is never saved:
+    the abstraction gate refuses a file without tubes or scenario (the CLI tests use the real file).
     """
     trans = {(a, b): Transition(a, b, (a, b) not in drop, None if (a, b) not in drop else "test",
                                 FILE_L.get((a, b), 300), (),
@@ -450,13 +455,28 @@ def save_example_abstraction(path, drop=frozenset(), stored_costs=True):
              for a in REGIONS for b in REGIONS if a != b}
     loops = {r: SelfLoop(r, (r, r) not in drop, None, np.zeros((0, 2)), np.zeros((0, 2)),
                          1 / 3 if stored_costs else None) for r in REGIONS}
-    ab = Abstraction("0" * 64, {}, np.eye(2), np.eye(2), np.zeros((4, 2)), REGIONS,
-                     {r: "p" + r[1] for r in REGIONS}, "R2", trans, loops)
-    return save_abstraction(ab, path)
+    return Abstraction("0" * 64, {}, np.eye(2), np.eye(2), np.zeros((4, 2)), REGIONS,
+                       {r: "p" + r[1] for r in REGIONS}, "R2", trans, loops)
 
 
-def test_cli_plan_prints_the_plan(tmp_path, capsys):
-    path = save_example_abstraction(tmp_path / "ab.json")
+def save_example_abstraction(path, source, drop=frozenset()):
+    """The example's abstraction file (``source``) with the pairs and self-loops in ``drop`` marked missing.
+
+    A real, certified file: the abstraction gate refuses a file without tubes or scenario.
+    """
+    doc = json.loads(source.read_text())
+    for t in doc["transitions"]:
+        if (t["source"], t["target"]) in drop:
+            t.update(exists=False, reason="dropped by the test", L=0, samples=[])
+    for s in doc["self_loops"]:
+        if (s["region"], s["region"]) in drop:
+            s.update(exists=False, reason="dropped by the test")
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_cli_plan_prints_the_plan(tmp_path, capsys, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path)
     assert cli.main(["plan", str(path), "--spec", PHI3, "--cost", "hops"]) == 0
     out = capsys.readouterr().out
     assert "R2 R3 (R4)^w" in out and "p2 p3" in out and "automaton" in out and "3 symbols" in out
@@ -469,42 +489,46 @@ def test_cli_plan_prints_the_plan(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("spec", ["X p3", "F p3 & ", "F p8", "G(p1 | p2 | p3 | p4)"])
-def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys, spec):
-    path = save_example_abstraction(tmp_path / "ab.json")
+def test_cli_bad_spec_is_one_line_exit_2(tmp_path, capsys, spec, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path)
     assert cli.main(["plan", str(path), "--spec", spec]) == 2
     err = capsys.readouterr().err
     assert err.startswith("ncs-ltl: error: ") and err.count("\n") == 1
 
 
-def test_cli_plan_accepts_paper_formula_names_and_costs(tmp_path, capsys):
+def test_cli_plan_accepts_paper_formula_names_and_costs(tmp_path, capsys, paper_abstraction_path):
     """phi1/phi2/phi3 name the paper's formulas here too; --cost picks what is least (default transmissions)."""
-    path = save_example_abstraction(tmp_path / "ab.json")
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path)
+    doc = json.loads(path.read_text())
+    stored = {(t["source"], t["target"]): t["transmissions_lower_bound"] for t in doc["transitions"] if t["exists"]}
+    lengths = {(t["source"], t["target"]): t["L"] for t in doc["transitions"] if t["exists"]}
     assert cli.main(["plan", str(path), "--spec", "phi1", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["formula"] == PHI1 and d["cost"] == {"name": "transmissions", "cycle": 40, "prefix": 0}
-    assert d["cycle"] == ["R2", "R3", "R4", "R1"]  # the cheap direction (FILE_TX)
-    assert cli.main(["plan", str(path), "--spec", "phi3", "--cost", "steps"]) == 0
-    out = capsys.readouterr().out
-    assert "R2 R3 (R4)^w" in out and "cost" in out and "steps" in out
-    old = save_example_abstraction(tmp_path / "old.json", stored_costs=False)
-    assert cli.main(["plan", str(old), "--spec", "phi1"]) == 2
-    err = capsys.readouterr().err
-    assert "stores no transmission costs" in err and err.count("\n") == 1
-    assert cli.main(["plan", str(old), "--spec", "phi1", "--cost", "steps", "--json"]) == 0
-    assert json.loads(capsys.readouterr().out)["cost"] == {"name": "steps", "cycle": 400, "prefix": 0}
+    cyc = d["cycle"]
+    lap = list(zip(cyc, cyc[1:] + cyc[:1]))
+    assert d["formula"] == PHI1 and d["cost"]["name"] == "transmissions"
+    assert d["cost"]["cycle"] == pytest.approx(sum(stored[p] for p in lap))
+    assert cli.main(["plan", str(path), "--spec", "phi1", "--json", "--cost", "hops"]) == 0
+    hop = json.loads(capsys.readouterr().out)["cycle"]
+    assert d["cost"]["cycle"] <= sum(stored[p] for p in zip(hop, hop[1:] + hop[:1]))  # never dearer than hops
+    assert cli.main(["plan", str(path), "--spec", "phi3", "--cost", "steps", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["cycle"] == ["R4"] and d["cost"]["name"] == "steps"
+    w = d["prefix"] + d["cycle"]
+    assert d["cost"]["prefix"] == sum(lengths[p] for p in zip(w, w[1:]))
 
 
 @pytest.mark.parametrize("cost", ["", "energy", "Hops", " "])
-def test_cli_bad_cost_is_one_line_exit_2(tmp_path, capsys, cost):
-    path = save_example_abstraction(tmp_path / "ab.json")
+def test_cli_bad_cost_is_one_line_exit_2(tmp_path, capsys, cost, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path)
     assert cli.main(["plan", str(path), "--spec", "phi1", "--cost", cost]) == 2
     err = capsys.readouterr().err
     assert err.startswith("ncs-ltl: error: cost: expected one of hops, steps, transmissions") and err.count("\n") == 1
 
 
-def test_cli_no_plan_and_missing_file(tmp_path, capsys):
-    path = save_example_abstraction(tmp_path / "ab.json", drop={("R3", "R4"), ("R4", "R4"), ("R1", "R4"),
-                                                               ("R2", "R4")})
+def test_cli_no_plan_and_missing_file(tmp_path, capsys, paper_abstraction_path):
+    path = save_example_abstraction(tmp_path / "ab.json", paper_abstraction_path,
+                                    drop={("R3", "R4"), ("R4", "R4"), ("R1", "R4"), ("R2", "R4")})
     assert cli.main(["plan", str(path), "--spec", PHI3, "--cost", "hops"]) == 2
     err = capsys.readouterr().err
     assert "no plan" in err and err.count("\n") == 1

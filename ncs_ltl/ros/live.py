@@ -176,7 +176,7 @@ def stream_run(scenario: Any, abstraction: Any, result: Any, bag: str | Path, *,
         try:
             import foxglove
         except ImportError:
-            raise NcsLtlError("--foxglove: needs foxglove-sdk (pip install 'ncs_ltl[foxglove]')") from None
+            raise NcsLtlError("--foxglove: needs foxglove-sdk, a dependency of ncs_ltl: reinstall the package") from None
         ctx = foxglove.Context()
         listener = _Listener()
         try:
