@@ -10,11 +10,11 @@ independent check, by Spot, that a word satisfies a formula. Only
 
 from .ltl import LetterAutomaton, accepts, check_formula, translate
 from .product import (
-    COSTS, DEFAULT_COST, LassoSearch, Plan, cheapest_lasso, check_cost, complete_graph, edge_weights, plan,
-    plan_with_automaton, shortest_lasso,
+    COSTS, DEFAULT_COST, LassoSearch, Plan, cheapest_lasso, check_cost, complete_graph, edge_weights, from_start,
+    plan, plan_with_automaton, shortest_lasso,
 )
 
 __all__ = [
     "COSTS", "DEFAULT_COST", "LassoSearch", "LetterAutomaton", "Plan", "accepts", "cheapest_lasso", "check_cost",
-    "check_formula", "complete_graph", "edge_weights", "plan", "plan_with_automaton", "shortest_lasso", "translate",
+    "check_formula", "complete_graph", "edge_weights", "from_start", "plan", "plan_with_automaton", "shortest_lasso", "translate",
 ]

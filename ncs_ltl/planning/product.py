@@ -58,7 +58,7 @@ import heapq
 import math
 import time
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Protocol, Sequence
 
 from ..errors import PlanningError
@@ -68,7 +68,7 @@ from .ltl import LetterAutomaton, translate
 INF = float("inf")
 
 __all__ = ["COSTS", "DEFAULT_COST", "LassoSearch", "Plan", "cheapest_lasso", "check_cost", "complete_graph",
-           "edge_weights", "plan", "plan_with_automaton", "shortest_lasso"]
+           "edge_weights", "from_start", "plan", "plan_with_automaton", "shortest_lasso"]
 
 
 # ----------------------------------------------------------------- results
@@ -84,7 +84,8 @@ class Plan:
         Regions visited once, in order (may be empty).
     cycle : tuple of str
         Regions repeated forever (non-empty); one region means a final stay.
-        The word's first region, ``(prefix + cycle)[0]``, is ``s_init``.
+        The word's first region, ``(prefix + cycle)[0]``, is ``s_init`` (or
+        the start region given to :func:`plan`).
     prefix_propositions, cycle_propositions : tuple of str
         The labels ``g`` of those regions (the plan's trace).
     automaton_states, automaton_edges, acceptance_sets : int
@@ -692,7 +693,8 @@ def edge_weights(system: Any, cost: Cost) -> tuple[str, Mapping[tuple[str, str],
     return cost, out
 
 
-def plan(system: TransitionSystem | _HasTransitionSystem, formula: str, cost: Cost = None) -> Plan:
+def plan(system: TransitionSystem | _HasTransitionSystem, formula: str, cost: Cost = None,
+         start: str | None = None) -> Plan:
     """Plan an LTL formula over a transition system: the accepting lasso of least cost.
 
     Parameters
@@ -701,6 +703,11 @@ def plan(system: TransitionSystem | _HasTransitionSystem, formula: str, cost: Co
         Anything with ``.transition_system()`` (a loaded abstraction) works too.
     formula : str
         LTL in Spot's syntax over the system's propositions, stutter-invariant.
+    start : str, optional
+        The region the plan starts from (the word's first letter; its label is
+        the first letter the formula reads). Default: ``s_init``. A task switch
+        re-plans from the region the robot is heading to
+        (:mod:`ncs_ltl.control.switching`).
     cost : {"hops", "steps", "transmissions"}, mapping or None
         What the plan minimises (:func:`edge_weights` gives the weights):
 
@@ -730,17 +737,20 @@ def plan(system: TransitionSystem | _HasTransitionSystem, formula: str, cost: Co
         over the complete graph would need.
     """
     t0 = time.perf_counter()
-    ts = _as_transition_system(system)
+    ts = from_start(_as_transition_system(system), start)
     _validate(ts)
     name, weights = edge_weights(system, cost)
     aut = translate(formula, ts.propositions)
-    return plan_with_automaton(ts, formula, aut, t0=t0, weights=weights, cost_name=name)
+    return plan_with_automaton(ts, formula, aut, t0=t0, weights=weights, cost_name=name,
+                               start_named=start is not None)
 
 
 def plan_with_automaton(ts: TransitionSystem, formula: str, aut: LetterAutomaton,
                         t0: float | None = None, weights: Mapping[tuple[str, str], float] | None = None,
-                        cost_name: str | None = None) -> Plan:
+                        cost_name: str | None = None, start_named: bool = False) -> Plan:
     """:func:`plan` with an automaton already translated (to re-plan without Spot).
+
+    ``start_named``: ``ts.init`` is a start region given to :func:`plan` (messages say so).
 
     ``weights`` None counts symbols (``"hops"``); otherwise see :func:`cheapest_lasso`.
     """
@@ -749,7 +759,7 @@ def plan_with_automaton(ts: TransitionSystem, formula: str, aut: LetterAutomaton
     t2 = time.perf_counter()
     total = (t2 - t0) if t0 is not None else aut.translate_s + (t2 - t1)
     if res.cycle is None:
-        raise PlanningError(_no_plan_message(ts, formula, aut))
+        raise PlanningError(_no_plan_message(ts, formula, aut, start_named))
     g = ts.labels
     return Plan(
         formula=formula.strip(), prefix=res.prefix, cycle=res.cycle,
@@ -762,21 +772,32 @@ def plan_with_automaton(ts: TransitionSystem, formula: str, aut: LetterAutomaton
         prefix_cost=res.prefix_cost)
 
 
+def from_start(ts: TransitionSystem, start: str | None) -> TransitionSystem:
+    """``ts`` with ``start`` as its initial state (``ts`` itself when ``start`` is None)."""
+    if start is None or start == ts.init:
+        return ts
+    if not isinstance(start, str) or start not in ts.states:
+        raise PlanningError(f"start: {start!r} is not a region of the transition system ({', '.join(ts.states)})")
+    return replace(ts, init=start)
+
+
 def complete_graph(ts: TransitionSystem) -> TransitionSystem:
     """The same states and labels with every transition and every self-loop."""
     return TransitionSystem(ts.states, dict(ts.labels), ts.init,
                             frozenset((a, b) for a in ts.states for b in ts.states))
 
 
-def _no_plan_message(ts: TransitionSystem, formula: str, aut: LetterAutomaton) -> str:
+def _no_plan_message(ts: TransitionSystem, formula: str, aut: LetterAutomaton, start_named: bool = False) -> str:
     text = formula.strip()
+    where = "start region" if start_named else "initial region"
     full = shortest_lasso(complete_graph(ts), aut)
     if full.cycle is None:
-        return (f"no plan for {text!r}: no word that starts in the initial region {ts.init} "
+        return (f"no plan for {text!r}: no word that starts in the {where} {ts.init} "
                 f"({ts.labels[ts.init]}) satisfies it, whatever the transitions")
     w = full.prefix + full.cycle
     pairs = list(zip(w[:-1], w[1:])) + [(full.cycle[-1], full.cycle[0])]
     missing = list(dict.fromkeys(p for p in pairs if p not in ts.edges))
     word = (" ".join(full.prefix) + " " if full.prefix else "") + "(" + " ".join(full.cycle) + ")^w"
-    return (f"no plan for {text!r} on this transition system: the shortest plan with every transition, "
+    frm = f" from {ts.init}" if start_named else ""
+    return (f"no plan for {text!r} on this transition system{frm}: the shortest plan with every transition, "
             f"{word}, needs {', '.join(f'{a}->{b}' for a, b in missing)}, missing from the abstraction")
