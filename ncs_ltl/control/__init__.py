@@ -1,10 +1,11 @@
-"""Low-level planning (paper Section V.B): the tube schedule and the self-triggered controller."""
+"""Low-level planning (paper Section V.B): the tube schedule, the self-triggered controller, task switches."""
 
 from .schedule import CONTAINMENT_TOL, TRIGGER_TOL, Schedule, build_schedule, plan_pairs
 from .packet import Packet
 from .self_triggered import SelfTriggeredController
+from .switching import Segment, SwitchingController, SwitchRecord
 
 __all__ = [
-    "CONTAINMENT_TOL", "TRIGGER_TOL", "Packet", "Schedule", "SelfTriggeredController", "build_schedule",
-    "plan_pairs",
+    "CONTAINMENT_TOL", "TRIGGER_TOL", "Packet", "Schedule", "Segment", "SelfTriggeredController", "SwitchRecord",
+    "SwitchingController", "build_schedule", "plan_pairs",
 ]

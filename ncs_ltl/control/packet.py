@@ -38,6 +38,10 @@ class Packet:
         Start sample (Remark 2) interpolated at ``k``; -1 when none contains ``x_k``.
     reason : str or None
         Why the status is not ``"ok"``.
+    segment : int
+        Which plan of a switched run answered (0: the first plan; see
+        :mod:`ncs_ltl.control.switching`); ``pair``, ``step`` and ``sample``
+        refer to that plan's schedule.
     """
 
     k: int
@@ -50,6 +54,7 @@ class Packet:
     step: int
     sample: int
     reason: str | None = None
+    segment: int = 0
 
     @property
     def l_star(self) -> int:

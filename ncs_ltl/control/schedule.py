@@ -311,7 +311,8 @@ def _check_names(seq: Sequence[str], where: str, states: Sequence[str]) -> tuple
 
 
 def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str], horizon: int,
-                   scenario: Scenario | None = None) -> Schedule:
+                   scenario: Scenario | None = None, *, start: str | None = None,
+                   pair_cache: dict[tuple[str, str], PairTubes] | None = None) -> Schedule:
     """Unroll a plan over an abstraction into the per-step tube tables.
 
     Parameters
@@ -324,6 +325,12 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
         Prediction horizon ``H``; the reach-set supports are tabulated up to it.
     scenario : Scenario, optional
         The scenario the abstraction was built for (rebuilt from the file when omitted).
+    start : str, optional
+        The plan's first region when it is not the initial one (a plan made
+        after a task switch, :mod:`ncs_ltl.control.switching`).
+    pair_cache : dict, optional
+        ``(source, target) -> PairTubes`` shared between schedules of the same
+        abstraction, scenario and horizon (filled as pairs are built).
 
     Raises
     ------
@@ -341,8 +348,10 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     if not cycle:
         raise ControlError("plan cycle: is empty (a plan is prefix (cycle)^omega with a non-empty cycle)")
     first = (prefix + cycle)[0]
-    if first != abstraction.init:
+    if start is None and first != abstraction.init:
         raise ControlError(f"plan: starts in {first!r}, but the abstraction's initial region is {abstraction.init!r}")
+    if start is not None and first != start:
+        raise ControlError(f"plan: starts in {first!r}, but its start region is {start!r}")
 
     sc = _scenario_of(abstraction, scenario)
     n = abstraction.A.shape[0]
@@ -357,7 +366,7 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     Bt = abstraction.B.T
 
     pre_pairs, cyc_pairs = plan_pairs(prefix, cycle)
-    cache: dict[tuple[str, str], PairTubes] = {}
+    cache: dict[tuple[str, str], PairTubes] = {} if pair_cache is None else pair_cache
     pairs: list[PairTubes] = []
     for pair in pre_pairs + cyc_pairs:
         if pair not in cache:

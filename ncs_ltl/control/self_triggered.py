@@ -67,6 +67,10 @@ class SelfTriggeredController:
         ``"interpolation"`` (default): the paper's packets (vertex
         interpolation); ``"optimized"``: inputs chosen by an LP for the longest
         silence under the same trigger test (:mod:`ncs_ltl.control.optimized`).
+    start, pair_cache
+        A plan that starts in another region than the initial one, and tubes
+        shared with other controllers (see
+        :func:`~ncs_ltl.control.schedule.build_schedule`; used by task switches).
 
     Raises
     ------
@@ -75,12 +79,14 @@ class SelfTriggeredController:
     """
 
     def __init__(self, abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str], horizon: int,
-                 *, scenario: Scenario | None = None, strategy: str = "interpolation") -> None:
+                 *, scenario: Scenario | None = None, strategy: str = "interpolation", start: str | None = None,
+                 pair_cache: dict | None = None) -> None:
         if strategy not in ("interpolation", "optimized"):
             raise ControlError(f"strategy: expected 'interpolation' or 'optimized', got {strategy!r}")
         self.strategy = strategy
         self.abstraction = abstraction
-        self.schedule: Schedule = build_schedule(abstraction, prefix, cycle, horizon, scenario)
+        self.schedule: Schedule = build_schedule(abstraction, prefix, cycle, horizon, scenario, start=start,
+                                                 pair_cache=pair_cache)
         self.horizon = self.schedule.horizon
         self.A = np.asarray(abstraction.A, dtype=float)
         self.B = np.asarray(abstraction.B, dtype=float)
