@@ -2,14 +2,22 @@
 
 :func:`simulate` runs Algorithm 1 for a number of steps; with ``periodic=True``
 the periodic baseline (``l* = 1`` always); with ``strategy="optimized"`` the
-LP-chosen packets of :mod:`ncs_ltl.control.optimized`.
+LP-chosen packets of :mod:`ncs_ltl.control.optimized`; with ``switches`` the
+task switches of :mod:`ncs_ltl.control.switching`.
+
+The step of a switch request ``(s, formula)``: the request is visible to the
+controller from the first communication step ``c >= s``, and is decided there
+(:meth:`~ncs_ltl.control.switching.SwitchingController.request` at ``c``,
+before the packet of ``c``). A networked controller decides a request at its
+next communication step and records it, so an offline run given the recorded
+steps reproduces the networked one exactly.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -17,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from ..abstraction.system import Abstraction
 from ..config import Scenario
 from ..control.self_triggered import STATUS_OK, SelfTriggeredController
+from ..control.switching import Segment, SwitchingController, SwitchRecord
 from ..errors import ControlError
 from .disturbance import make_disturbance
 from .plant import Plant
@@ -53,6 +62,10 @@ class SimResult:
         The plan followed.
     strategy : str
         The controller's packet strategy (``"interpolation"``: the paper's).
+    switches : tuple of SwitchRecord
+        Every switch request of the run as decided (empty without requests).
+    segments : tuple of Segment
+        The plans followed, from the step each took over (empty without requests).
     """
 
     states: np.ndarray
@@ -71,6 +84,8 @@ class SimResult:
     prefix: tuple[str, ...]
     cycle: tuple[str, ...]
     strategy: str = "interpolation"
+    switches: tuple[SwitchRecord, ...] = ()
+    segments: tuple[Segment, ...] = ()
 
     @property
     def transmissions(self) -> int:
@@ -98,7 +113,8 @@ def lasso_of(plan: Any) -> tuple[tuple[str, ...], tuple[str, ...]]:
 def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int = 800,
              disturbance: str | Callable[..., FloatArray] = "uniform", seed: int = 0, horizon: int | None = None,
              *, periodic: bool = False, x0: ArrayLike | None = None,
-             controller: SelfTriggeredController | None = None, strategy: str | None = None) -> SimResult:
+             controller: SelfTriggeredController | SwitchingController | None = None, strategy: str | None = None,
+             switches: Sequence[tuple[int, str]] = (), cost: Any = None) -> SimResult:
     """Run Algorithm 1 (or the periodic scheme) in closed loop.
 
     Parameters
@@ -122,6 +138,13 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
         ``"interpolation"`` (the paper's packets) or ``"optimized"``; by default
         the given controller's, else ``"interpolation"``. Ignored by the
         periodic baseline, which sends every step either way.
+    switches : sequence of (int, str)
+        Task switch requests ``(step, formula)``: each is decided at the first
+        communication step at or after ``step`` (module docstring). A
+        :class:`~ncs_ltl.control.switching.SwitchingController` is built (or
+        ``controller`` must be a fresh one).
+    cost : str, optional
+        What the plans of the switches minimise (default ``"transmissions"``).
     """
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
         raise ControlError(f"steps: expected a non-negative integer, got {steps!r}")
@@ -133,8 +156,18 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
         H = 1
     if strategy is None:
         strategy = controller.strategy if controller is not None else "interpolation"
-    ctrl = controller if controller is not None else SelfTriggeredController(
-        abstraction, prefix, cycle, H, scenario=scenario, strategy=strategy)
+    requests = _check_requests(switches)
+    if requests and controller is not None and not isinstance(controller, SwitchingController):
+        raise ControlError("controller: switch requests need a SwitchingController (or none: one is built)")
+    if isinstance(controller, SwitchingController) and (controller.history or controller.next_step):
+        raise ControlError("controller: this SwitchingController has already run; give a fresh one")
+    if controller is not None:
+        ctrl = controller
+    elif requests:
+        ctrl = SwitchingController(abstraction, prefix, cycle, H, formula=getattr(plan, "formula", None),
+                                   scenario=scenario, strategy=strategy, cost=cost)
+    else:
+        ctrl = SelfTriggeredController(abstraction, prefix, cycle, H, scenario=scenario, strategy=strategy)
     if ctrl.horizon != H:
         raise ControlError(f"controller: built for horizon {ctrl.horizon}, but the run asks for {H}")
     if ctrl.strategy != strategy and not periodic:
@@ -156,8 +189,12 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
     times: list[float] = []
     clock = time.perf_counter
     t_loop = clock()
+    pending = 0
     while True:
         k = plant.k
+        while pending < len(requests) and requests[pending][0] <= k:
+            ctrl.request(requests[pending][1], k)  # decided at this communication step
+            pending += 1
         t0 = clock()
         pk = ctrl.packet(k, plant.x)
         times.append(clock() - t0)
@@ -181,5 +218,21 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
         l_star=np.array(lstar, dtype=int), statuses=tuple(statuses), packet_times_s=np.array(times),
         loop_time_s=loop_time, steps=steps, horizon=H, seed=int(seed), disturbance=kind, periodic=periodic,
         prefix=prefix, cycle=cycle, strategy=ctrl.strategy,
+        switches=ctrl.history if isinstance(ctrl, SwitchingController) else (),
+        segments=ctrl.segments if isinstance(ctrl, SwitchingController) else (),
     )
+
+
+def _check_requests(switches: Sequence[tuple[int, str]]) -> list[tuple[int, str]]:
+    """``(step, formula)`` pairs, checked and in order of step (requests at one step keep their order)."""
+    out = []
+    for item in switches:
+        try:
+            step, formula = item
+        except (TypeError, ValueError):
+            raise ControlError(f"switch: expected (step, formula), got {item!r}") from None
+        if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:
+            raise ControlError(f"switch: the step must be a non-negative integer, got {step!r}")
+        out.append((int(step), formula))
+    return sorted(out, key=lambda r: r[0])
 
