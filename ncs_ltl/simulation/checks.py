@@ -5,12 +5,16 @@ recorded in a bag) against the abstraction and plan *without* the controller
 code: tube exits per step, obstacle hits, leaving the outer set, the trace
 (Definitions 1-2), its consistency with the plan's word, and Spot's verdict on
 the lasso formed by the run's trace and the plan's cycle.
+
+:func:`verify_switched_run` does the same for a run whose formula was changed
+while it ran (:mod:`ncs_ltl.control.switching`), segment by segment, and
+checks that every switch happened at a safe point.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -86,6 +90,19 @@ class RunCheck:
     def ok(self) -> bool:
         return (self.tube_exits == 0 and self.obstacle_hits == 0 and self.outer_exits == 0
                 and self.trace_violations == 0)
+
+    def problems(self, spot_rejects: str = "the run's trace") -> list[str]:
+        """One line per failed guarantee (``spot_rejects``: what Spot judged, for its line)."""
+        out = []
+        if self.tube_exits:
+            out.append(f"{self.tube_exits} steps outside their tube (first k = {self.tube_exit_steps[0]})")
+        if self.obstacle_hits or self.outer_exits:
+            out.append(f"{self.obstacle_hits} obstacle hits, {self.outer_exits} exits of the outer set")
+        if not self.trace_consistent:
+            out.append(f"trace: {self.trace_problem}")
+        if self.accepted is False:
+            out.append(f"Spot rejects {spot_rejects} for the formula")
+        return out
 
 
 def run_trace(states: ArrayLike, regions: Sequence[tuple[str, Polytope]], tol: float = 1e-9) -> tuple[str, ...]:
@@ -211,6 +228,27 @@ def _continuation(prefix: Sequence[str], cycle: Sequence[str], trace: Sequence[s
     return tuple(cycle[done:]) if done else ()
 
 
+def _arrivals(abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str],
+              n_steps: int) -> dict[int, str]:
+    """Steps ``< n_steps`` of the plan's own step index where it is at the end of a pair, with the region reached.
+
+    Step 0 (its first region), every junction (the end of a transition's
+    ``L`` steps into the next region) and every step of a stay (the region).
+    Written from the transitions' ``L`` alone, without the schedule.
+    """
+    word = list(prefix) + list(cycle)
+    pairs = [(word[i], word[i + 1]) for i in range(len(prefix))]
+    cyc = [(cycle[i], cycle[(i + 1) % len(cycle)]) for i in range(len(cycle))]
+    out = {0: word[0]}
+    t, j = 0, 0
+    while t < n_steps:
+        a, b = pairs[j] if j < len(pairs) else cyc[(j - len(pairs)) % len(cyc)]
+        t += 1 if a == b else abstraction.transitions[(a, b)].L
+        out[t] = b
+        j += 1
+    return {k: r for k, r in out.items() if k < n_steps}
+
+
 def verify_run(scenario: Scenario, abstraction: Abstraction, plan: Any, formula: str | None,
                states: ArrayLike, *, tol: float = CONTAINMENT_TOL) -> RunCheck:
     """Check a run ``x_0 .. x_{N-1}`` against the plan's tubes, the workspace and the formula.
@@ -230,12 +268,25 @@ def verify_run(scenario: Scenario, abstraction: Abstraction, plan: Any, formula:
     tol : float
         Slack of the tube and workspace tests (state units).
     """
+    return _check_plan(scenario, abstraction, lasso_of(plan), formula, _states(scenario, states), tol=tol)
+
+
+def _states(scenario: Scenario, states: ArrayLike) -> FloatArray:
     X = np.asarray(states, dtype=float)
     if X.ndim != 2 or X.shape[1] != scenario.n or X.shape[0] == 0:
         raise ControlError(f"states: expected an array of shape (N, {scenario.n}), got {X.shape}")
     if not np.all(np.isfinite(X)):
         raise ControlError("states: contains NaN or infinite values")
-    prefix, cycle = lasso_of(plan)
+    return X
+
+
+def _check_plan(scenario: Scenario, abstraction: Abstraction, lasso: tuple[tuple[str, ...], tuple[str, ...]],
+                formula: str | None, X: FloatArray, *, tol: float = CONTAINMENT_TOL, offset: int = 0,
+                finished: bool = False) -> RunCheck:
+    """:func:`verify_run` on states ``X`` from the plan's step 0 (step ``offset`` of the run; steps reported
+    in the run's numbering). ``finished``: the plan was given up at the last state (a task switch), so Spot
+    judges the plan's word (which the trace must have followed) instead of the trace continued by the plan."""
+    prefix, cycle = lasso
     for r in prefix + cycle:
         if r not in abstraction.states:
             raise ControlError(f"plan: region {r!r} is not a state of the abstraction")
@@ -249,7 +300,7 @@ def verify_run(scenario: Scenario, abstraction: Abstraction, plan: Any, formula:
     # Tube containment, step by step (any start sample of Remark 2 will do).
     tubes = _tube_sequence(scenario, abstraction, prefix, cycle, N)
     viol = np.array([min(float(np.max(H @ x - b)) for H, b in cands) for x, cands in zip(X, tubes)])
-    tube_exits = tuple(int(k) for k in np.flatnonzero(viol > tol))
+    tube_exits = tuple(int(k) + offset for k in np.flatnonzero(viol > tol))
 
     hits = np.zeros(N, dtype=bool)
     for o in scenario.obstacles:
@@ -275,11 +326,188 @@ def verify_run(scenario: Scenario, abstraction: Abstraction, plan: Any, formula:
         from ..planning.ltl import accepts
 
         labels = abstraction.labels
-        lasso = [labels[r] for r in trace + _continuation(prefix, cycle, trace)]
-        accepted = bool(accepts(formula, lasso, [labels[r] for r in cycle], scenario.propositions))
+        head = list(prefix) if finished else list(trace + _continuation(prefix, cycle, trace))
+        accepted = bool(accepts(formula, [labels[r] for r in head], [labels[r] for r in cycle],
+                                scenario.propositions))
     return RunCheck(
         steps=N, tube_exit_steps=tube_exits, max_tube_violation=float(viol.max()),
-        obstacle_hit_steps=tuple(int(k) for k in np.flatnonzero(hits)),
-        outer_exit_steps=tuple(int(k) for k in np.flatnonzero(outer)), trace=trace, letters_expected=expected,
-        trace_consistent=problem is None, trace_problem=problem, accepted=accepted,
+        obstacle_hit_steps=tuple(int(k) + offset for k in np.flatnonzero(hits)),
+        outer_exit_steps=tuple(int(k) + offset for k in np.flatnonzero(outer)), trace=trace,
+        letters_expected=expected, trace_consistent=problem is None, trace_problem=problem, accepted=accepted,
     )
+
+
+# ---------------------------------------------------------------- runs with task switches
+@dataclass(frozen=True)
+class SegmentCheck:
+    """One segment of a switched run (one plan, from its switch step to the next), checked on its own.
+
+    Attributes
+    ----------
+    index : int
+    step, end : int
+        First and last step checked: a finished segment is checked up to and
+        including the next switch step (where its last tube must still hold the
+        state), the last one to the end of the run.
+    formula : str or None
+    prefix, cycle : tuple of str
+        The plan followed (it starts in the segment's start region).
+    finished : bool
+        A later switch ended it.
+    check : RunCheck
+        Tubes (the plan's, from its own step 0 at ``step``), workspace, trace
+        (of the states ``step .. end``) against the plan's word, and Spot: the
+        last segment's trace continued by its plan, a finished segment's plan
+        word (which its trace must have followed).
+    transmissions : int or None
+        Communication steps in ``[step, next switch step)`` (the last segment:
+        to the end), when the run's communication steps were given.
+    switch_problem : str or None
+        Segments after the first: why the switch into it was not at a safe point.
+    requested : int or None
+        The step its request was decided at, when given.
+    """
+
+    index: int
+    step: int
+    end: int
+    formula: str | None
+    prefix: tuple[str, ...]
+    cycle: tuple[str, ...]
+    finished: bool
+    check: RunCheck
+    transmissions: int | None
+    switch_problem: str | None = None
+    requested: int | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.check.ok and self.switch_problem is None
+
+
+@dataclass(frozen=True)
+class SwitchedRunCheck:
+    """:func:`verify_switched_run`: every segment's check and the run's totals."""
+
+    segments: tuple[SegmentCheck, ...]
+    steps: int
+
+    @property
+    def tube_exits(self) -> int:
+        return sum(s.check.tube_exits for s in self.segments)
+
+    @property
+    def trace_violations(self) -> int:
+        return sum(s.check.trace_violations for s in self.segments)
+
+    @property
+    def obstacle_hits(self) -> int:
+        return len({k for s in self.segments for k in s.check.obstacle_hit_steps})
+
+    @property
+    def outer_exits(self) -> int:
+        return len({k for s in self.segments for k in s.check.outer_exit_steps})
+
+    @property
+    def unsafe_switches(self) -> int:
+        return sum(s.switch_problem is not None for s in self.segments)
+
+    @property
+    def ok(self) -> bool:
+        return all(s.ok for s in self.segments)
+
+    @property
+    def problems(self) -> tuple[str, ...]:
+        """One line per thing that failed, naming the segment."""
+        out = []
+        for s in self.segments:
+            where = f"segment {s.index} (from k = {s.step}, {s.formula!r})"
+            lines = ([s.switch_problem] if s.switch_problem else []) + s.check.problems(
+                "the plan's word" if s.finished else "the run's trace")
+            out.extend(f"{where}: {line}" for line in lines)
+        return tuple(out)
+
+
+def _segment_fields(seg: Any, i: int) -> tuple[int, str | None, tuple[str, ...], tuple[str, ...], int | None]:
+    """``(step, formula, prefix, cycle, requested)`` of a segment given as a mapping or an object."""
+    get = seg.get if isinstance(seg, Mapping) else (lambda name, default=None: getattr(seg, name, default))
+    step, prefix, cycle = get("step"), get("prefix", ()), get("cycle")
+    if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0 or cycle is None:
+        raise ControlError(f"segment {i}: needs a step (a non-negative integer) and a plan (prefix, cycle)")
+    formula, requested = get("formula"), get("requested")
+    return (int(step), None if formula is None else str(formula), tuple(prefix), tuple(cycle),
+            None if requested is None else int(requested))
+
+
+def verify_switched_run(scenario: Scenario, abstraction: Abstraction, segments: Sequence[Any], states: ArrayLike,
+                        comm_steps: ArrayLike | None = None, *, tol: float = CONTAINMENT_TOL) -> SwitchedRunCheck:
+    """Check a run whose plan was switched while it ran, segment by segment, from the stored tubes alone.
+
+    Parameters
+    ----------
+    scenario, abstraction
+    segments : sequence
+        The plans in the order they took over, each a mapping or an object with
+        ``step`` (the switch step; 0 for the first), ``prefix``, ``cycle``
+        (starting in the segment's start region), ``formula`` (None skips Spot)
+        and optionally ``requested`` (the step its request was decided at):
+        ``SimResult.segments``, or the controller's switch announcements.
+    states : array_like, shape (N, n)
+        The run's states from ``k = 0``.
+    comm_steps : array_like of int, optional
+        The steps at which the plant sent its state (transmissions per segment,
+        and that each switch step is one).
+
+    Each segment's tube sequence starts at its switch step with its plan's
+    ``X*_0`` (:func:`_tube_sequence`); a finished segment is checked up to and
+    including the next switch step. A switch from plan P to plan P' at step
+    ``J`` is safe when ``J`` is, in P's own step index, the end of a pair of P
+    that reaches P''s first region ``h`` (:func:`_arrivals`: a junction, or a
+    stay in ``h``), ``x_J`` lies in ``R_h``, ``J`` is a communication step and
+    ``J`` is not before the request was decided.
+    """
+    X = _states(scenario, states)
+    N = X.shape[0]
+    segs = [_segment_fields(sg, i) for i, sg in enumerate(segments)]
+    if not segs:
+        raise ControlError("segments: none given (a run has at least its first plan)")
+    if segs[0][0] != 0:
+        raise ControlError(f"segment 0: starts at step {segs[0][0]}, not 0")
+    for i in range(1, len(segs)):
+        if segs[i][0] <= segs[i - 1][0]:
+            raise ControlError(f"segment {i}: starts at step {segs[i][0]}, not after segment {i - 1} ({segs[i - 1][0]})")
+    if segs[-1][0] >= N:
+        raise ControlError(f"segment {len(segs) - 1}: starts at step {segs[-1][0]}, after the run's last state")
+    comm = None if comm_steps is None else np.sort(np.asarray(comm_steps, dtype=int))
+    regions = {r.name: r.polytope for r in scenario.regions}
+    out = []
+    for i, (step, formula, prefix, cycle, requested) in enumerate(segs):
+        finished = i + 1 < len(segs)
+        end = segs[i + 1][0] if finished else N - 1
+        chk = _check_plan(scenario, abstraction, (prefix, cycle), formula, X[step:end + 1], tol=tol, offset=step,
+                          finished=finished)
+        tx = None
+        if comm is not None:
+            stop = end if finished else N  # the switch step's packet is the new plan's
+            tx = int(np.count_nonzero((comm >= step) & (comm < stop)))
+        problem = None
+        if i > 0:
+            p_step, _, p_prefix, p_cycle, _ = segs[i - 1]
+            h = (prefix + cycle)[0]
+            reached = _arrivals(abstraction, p_prefix, p_cycle, step - p_step + 1).get(step - p_step)
+            if h not in regions:
+                problem = f"its plan starts in {h!r}, not a region of the scenario"
+            elif reached != h:
+                problem = (f"the switch at k = {step} is not where the previous plan reaches {h} "
+                           f"(its step {step - p_step} is " + (f"the end of a pair into {reached})" if reached
+                                                               else "inside a transition)"))
+            elif not np.all(regions[h].H @ X[step] <= regions[h].b + tol):
+                problem = f"x at the switch step k = {step} is not in its start region {h}"
+            elif comm is not None and not np.any(comm == step):
+                problem = f"the switch step k = {step} is not a communication step"
+            elif requested is not None and requested > step:
+                problem = f"the switch at k = {step} is before its request was decided (k = {requested})"
+        out.append(SegmentCheck(index=i, step=step, end=end, formula=formula, prefix=prefix, cycle=cycle,
+                                finished=finished, check=chk, transmissions=tx, switch_problem=problem,
+                                requested=requested))
+    return SwitchedRunCheck(segments=tuple(out), steps=N)
