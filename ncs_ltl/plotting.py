@@ -127,8 +127,8 @@ def run_figure(scenario: Scenario, abstraction: "Abstraction", result: "SimResul
 
     from .control.schedule import plan_pairs
 
-    pre, cyc = plan_pairs(result.prefix, result.cycle)
-    pairs = list(dict.fromkeys(p for p in pre + cyc if p[0] != p[1]))
+    plans = [(sg.prefix, sg.cycle) for sg in result.segments] or [(result.prefix, result.cycle)]  # task switches
+    pairs = list(dict.fromkeys(p for pr, cy in plans for p in sum(plan_pairs(pr, cy), []) if p[0] != p[1]))
     fig = Figure(figsize=(10, 9.5))
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 2)

@@ -9,6 +9,15 @@ paper's count over ``k in [0, 800]``. ``--all`` runs the paper's three
 formulas under uniform and adversarial disturbance. ``--strategy optimized``
 replaces the paper's vertex-interpolation packets by LP-chosen ones under the
 same trigger test (:mod:`ncs_ltl.control.optimized`).
+
+``--switch "STEP:FORMULA"`` (repeatable; ``phi1``/``phi2``/``phi3`` accepted)
+changes the formula while the run goes on (:mod:`ncs_ltl.control.switching`):
+the request is decided at the first communication step at or after STEP,
+re-planned from the region the robot is heading to, and switched at the
+first communication step inside it. The run is then checked segment by
+segment (:func:`ncs_ltl.simulation.verify_switched_run`) and printed as the
+requests (accepted, refused with the reason, superseded) and the segments
+(plan, per-task figures, transmissions, safe switch, tube exits, trace).
 """
 
 from __future__ import annotations
@@ -49,6 +58,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--strategy", default="interpolation", choices=("interpolation", "optimized"),
                         help="packets by the paper's vertex interpolation (default) or chosen by an LP for the "
                              "longest silence under the same trigger test")
+    parser.add_argument("--switch", action="append", default=[], metavar="STEP:FORMULA",
+                        help="change the formula while the run goes on (repeatable): decided at the first "
+                             "communication step at or after STEP, switched at the first communication step in the "
+                             "region the robot is heading to; e.g. --switch '400:F p3 & F G p4' or --switch 900:phi2")
     add_cost_argument(parser)
     parser.add_argument("--plot", help="write the run's figure (PNG/PDF/SVG) to this path")
     parser.add_argument("--json", help="also write the table as JSON to this path")
@@ -65,6 +78,9 @@ def run(args: argparse.Namespace) -> int:
     if args.horizon is not None and args.horizon < 1:
         raise ScenarioError(f"--horizon: must be a positive integer, got {args.horizon}")
     cost = check_cost(args.cost)
+    switches = parse_switches(args.switch)
+    if switches and args.all:
+        raise ScenarioError("--switch: needs --spec (the formula the run starts with), not --all")
     scenario = load_scenario(args.scenario)
     if args.abstraction:
         abstraction = load_abstraction(args.abstraction, scenario)
@@ -79,6 +95,8 @@ def run(args: argparse.Namespace) -> int:
     else:
         disturbances = ["uniform", "adversarial"] if args.all else ["uniform"]
     seeds = list(range(args.seed, args.seed + n_seeds))
+    if switches:
+        return run_switched(args, scenario, abstraction, switches, disturbances, seeds, cost)
     runs: dict = {}
     rows = transmission_table(scenario, abstraction, specs, disturbances, seeds, args.steps, args.horizon,
                               runs=runs, strategy=args.strategy, cost=cost)
@@ -105,3 +123,74 @@ def run(args: argparse.Namespace) -> int:
                              title=f"{first.name}: {first.formula}, {disturbances[0]} disturbance, seed {seeds[0]}")
         print(f"figure: {out}")
     return 0 if all(r.guarantees_hold for r in rows) else 1
+
+
+def parse_switches(texts: list[str]) -> list[tuple[int, str]]:
+    """``["400:F p3 & F G p4", "900:phi2"]`` -> ``[(400, "F p3 & F G p4"), (900, "G(F p2 & F p3)")]``."""
+    from ..simulation import resolve_formula
+
+    out = []
+    for text in texts:
+        step, sep, formula = text.partition(":")
+        try:
+            k = int(step.strip())
+        except ValueError:
+            k = -1
+        if not sep or k < 0 or not formula.strip():
+            raise ScenarioError(f"--switch: expected STEP:FORMULA with STEP a non-negative integer (e.g. "
+                                f"'400:F p3 & F G p4'), got {text!r}")
+        out.append((k, resolve_formula(formula)[1]))
+    return out
+
+
+def run_switched(args: argparse.Namespace, scenario, abstraction, switches: list[tuple[int, str]],
+                 disturbances: list[str], seeds: list[int], cost) -> int:
+    """One run per disturbance and seed with the task switches, each checked segment by segment."""
+    from ..control.switching import request_status
+    from ..planning import plan
+    from ..simulation import resolve_formula, simulate, verify_switched_run
+    from ..simulation.switches import format_request_table, format_segment_table, segment_rows
+
+    name, formula = resolve_formula(args.spec)
+    first = plan(abstraction, formula, cost)
+    order = sorted(switches, key=lambda r: r[0])
+    ok = True
+    out = []
+    result = None
+    for dist in disturbances:
+        for seed in seeds:
+            r = simulate(scenario, abstraction, first, args.steps, dist, seed, args.horizon, strategy=args.strategy,
+                         switches=order, cost=cost)
+            chk = verify_switched_run(scenario, abstraction, r.segments, r.states, r.comm_steps)
+            rows = segment_rows(scenario, chk, r.states, r.comm_steps)
+            run_ok = chk.ok and r.outside_packets == 0
+            ok = ok and run_ok
+            result = result or r
+            print(f"{scenario.name}: {name} then {len(order)} request(s), {args.strategy} packets, H = {r.horizon}, "
+                  f"k in [0, {args.steps}], disturbance {dist}, seed {seed}: {r.transmissions} transmissions, "
+                  f"{r.outside_packets} packets outside their tube; "
+                  + ("every segment checked OK" if run_ok else "CHECK FAILED"))
+            print(format_request_table(r.switches, [s for s, _ in order]))
+            undecided = order[len(r.switches):]
+            for s, f in undecided:
+                print(f"not decided (the run ended first): {s}:{f}")
+            print(format_segment_table(rows))
+            print()
+            status = request_status(r.switches)
+            out.append({"disturbance": dist, "seed": seed, "transmissions": r.transmissions, "ok": run_ok,
+                        "requests": [{**rec.to_dict(), "asked": order[i][0], "status": status[i]}
+                                     for i, rec in enumerate(r.switches)],
+                        "segments": [{**row.__dict__, "steps": row.steps, "to_switch": row.to_switch}
+                                     for row in rows],
+                        "problems": list(chk.problems)})
+    if args.json:
+        from pathlib import Path
+
+        Path(args.json).write_text(json.dumps(out, indent=2))
+    if args.plot and result is not None:
+        from ..plotting import run_figure
+
+        path = run_figure(scenario, abstraction, result, args.plot,
+                          title=f"{name} with {len(order)} switch request(s), {disturbances[0]}, seed {seeds[0]}")
+        print(f"figure: {path}")
+    return 0 if ok else 1

@@ -103,10 +103,18 @@ from .self_triggered import SelfTriggeredController
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["Segment", "SwitchRecord", "SwitchingController"]
+__all__ = ["Segment", "SwitchRecord", "SwitchingController", "request_status"]
 
 #: Plans kept per (formula, start region): a flood of the same requests re-plans once.
 PLAN_CACHE_SIZE = 64
+
+
+def request_status(records: Sequence[SwitchRecord]) -> tuple[str, ...]:
+    """Per record: ``"refused"``, ``"switched"`` (its plan took over), ``"pending"`` (the last accepted, waiting
+    for its switch) or ``"superseded"`` (accepted, then replaced by a later accepted request)."""
+    last = max((i for i, r in enumerate(records) if r.accepted), default=-1)
+    return tuple("refused" if not r.accepted else "switched" if r.took_over is not None
+                 else "pending" if i == last else "superseded" for i, r in enumerate(records))
 
 
 def _word(prefix: Sequence[str], cycle: Sequence[str]) -> str:
@@ -391,14 +399,9 @@ class SwitchingController:
         """The current plan's schedule."""
         return self._active[-1].ctrl.schedule
 
-    def status(self, rec: SwitchRecord) -> str:
-        """``"refused"``, ``"switched"`` (took over), ``"pending"`` or ``"superseded"`` (a later request replaced it)."""
-        if not rec.accepted:
-            return "refused"
-        if rec.took_over is not None:
-            return "switched"
-        last = self._last_accepted()
-        return "pending" if last is not None and last.request == rec.request else "superseded"
+    def status(self) -> tuple[str, ...]:
+        """:func:`request_status` of :attr:`history`."""
+        return request_status(self._records)
 
     def describe_switch(self, index: int) -> dict[str, Any]:
         """What to announce when segment ``index`` took over: the step, the request, the old and the new plan."""
