@@ -522,3 +522,38 @@ def test_cli_on_the_built_example_abstraction(paper_abstraction_path, capsys, fo
     g = ts.labels
     assert accepts(formula, [g[s] for s in d["prefix"]], [g[s] for s in d["cycle"]], ts.propositions)
     assert d["length"] == brute_force_length(ts, formula, d["length"])
+
+
+def test_plans_from_a_start_region_against_brute_force():
+    """plan(..., start=s) is the least plan of the same system started in s (issue 12: re-planning while the
+    robot runs), in symbols and in weights, against the enumeration of every lasso from s."""
+    from ncs_ltl.planning import from_start
+
+    props = ["p1", "p2", "p3"]
+    rng = random.Random(12)
+    bound = 6
+    formulas = random_formulas(30, props, seed=31)
+    compared = 0
+    for formula, ts in random_cases(rng, props, formulas):
+        start = rng.choice(ts.states)
+        moved = from_start(ts, start)
+        weights = random_weights(rng, ts)
+        for cost in (None, weights):
+            brute = (brute_force_length(moved, formula, bound) if cost is None
+                     else brute_force_cheapest(moved, formula, weights, bound))
+            try:
+                p = plan(ts, formula, cost, start=start)
+            except PlanningError as exc:
+                assert "no plan" in str(exc) and "\n" not in str(exc), str(exc)
+                assert brute is None, (formula, ts, start, brute)
+                compared += 1
+                continue
+            assert (p.prefix + p.cycle)[0] == start
+            check_plan(moved, formula, p)
+            if cost is None:
+                assert brute == p.length if p.length <= bound else brute is None, (formula, ts, start, p.word())
+            elif brute is not None:
+                key = lasso_costs(weights, p.prefix, p.cycle)
+                assert key <= brute[0] and (p.length > bound or key == brute[0]), (formula, ts, start, p.word())
+            compared += 1
+    assert compared == 4 * len(formulas)

@@ -61,6 +61,9 @@ from collections import deque
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping, Protocol, Sequence
 
+import numpy as np
+from scipy.sparse.csgraph import shortest_path
+
 from ..errors import PlanningError
 from ..transition_system import TransitionSystem
 from .ltl import LetterAutomaton, translate
@@ -400,20 +403,37 @@ def _search(ts: TransitionSystem, aut: LetterAutomaton,
             out.append(tuple(sorted((q2, m) for q2, ms in ends.items() for m in ms)))
         return tuple(out)
 
-    def marks_bound(R: tuple) -> int | None:
-        """Regions still needed to read a letter of every acceptance set no run has met yet."""
+    def marks_bound(R: tuple) -> tuple[int, int] | None:
+        """Regions still needed to read a letter of every acceptance set no run has met yet, and those sets."""
         have = 0
         for entries in R:
             for _, m in entries:
                 have |= m
         used, count = 0, 0
-        for k in _bits(ALL & ~have):
+        missing = ALL & ~have
+        for k in _bits(missing):
             if not set_letters[k]:
                 return None
             if not set_letters[k] & used:  # pairwise disjoint letter sets each need their own region
                 used |= set_letters[k]
                 count += 1
-        return count
+        return count, missing
+
+    # d1[a][b]: least cost of a path a -> b of at least one edge (no self-loop moves), for the detour bound.
+    W_np = np.full((n, n), INF)
+    for (i, j), x in w.items():
+        if i != j:
+            W_np[i, j] = x
+    d0 = shortest_path(W_np, method="D", directed=True)  # scipy reads inf as "no edge"; 0 on the diagonal
+    d1 = (W_np[:, :, None] + d0[None, :, :]).min(axis=1) if n else W_np
+    holders = [np.array([r for r in range(n) if (set_letters[k] >> L[r]) & 1], dtype=int)
+               for k in range(aut.num_sets)]
+
+    def detours(v0: int) -> list[list[float]]:
+        """Per acceptance set k and region s: the least cost of going from s through a region with a letter of
+        set k (entered after s) and back to v0. A lap that has not met set k yet must still make such a detour."""
+        back = np.asarray(backs[v0])
+        return [(d1[:, h] + back[h]).min(axis=1).tolist() if h.size else [INF] * n for h in holders]
 
     def back_bound(v0: int) -> list[float]:
         """Least cost of the edges from s back to v0 (at least one edge, no self-loop): Dijkstra backwards."""
@@ -462,17 +482,22 @@ def _search(ts: TransitionSystem, aut: LetterAutomaton,
                 best, best_hit = key(c, d), (v0, q, node_id)
                 cycle_costs[node_id] = c
 
-    def bound(v0: int, g: float, s: int, hm: int) -> tuple:
+    def bound(v0: int, g: float, s: int, hm: tuple[int, int]) -> tuple:
         """A lower bound of ``key`` over every cycle that extends the path (and every prefix)."""
-        return key(g + max(backs[v0][s], (hm + 1) * w_min), Dmin[v0])
+        count, missing = hm
+        via = vias[v0]
+        detour = max((via[k][s] for k in _bits(missing)), default=0)
+        return key(g + max(backs[v0][s], (count + 1) * w_min, detour), Dmin[v0])
 
     heap: list[tuple[tuple, int]] = []
     best_g: dict[tuple[int, int, tuple], float] = {}
     backs: dict[int, list[float]] = {}
+    vias: dict[int, list[list[float]]] = {}
     for v0 in range(n):
         if Dmin[v0] is None:
             continue
         backs[v0] = back_bound(v0)
+        vias[v0] = detours(v0)
         rows_of[v0] = rows = rows_from(sorted(D[v0]))
         memo_of[v0] = {}
         R0 = compose(tuple(((q, 0),) for q in rows), L[v0])
