@@ -312,7 +312,8 @@ def _check_names(seq: Sequence[str], where: str, states: Sequence[str]) -> tuple
 
 def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str], horizon: int,
                    scenario: Scenario | None = None, *, start: str | None = None,
-                   pair_cache: dict[tuple[str, str], PairTubes] | None = None) -> Schedule:
+                   pair_cache: dict[tuple[str, str], PairTubes] | None = None,
+                   extra_pairs: Sequence[tuple[str, str]] = ()) -> Schedule:
     """Unroll a plan over an abstraction into the per-step tube tables.
 
     Parameters
@@ -331,6 +332,9 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     pair_cache : dict, optional
         ``(source, target) -> PairTubes`` shared between schedules of the same
         abstraction, scenario and horizon (filled as pairs are built).
+    extra_pairs : sequence of (str, str)
+        Pairs to build into ``pair_cache`` as well (a controller that may switch
+        plans builds every transition's tubes once, up front).
 
     Raises
     ------
@@ -368,6 +372,9 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     pre_pairs, cyc_pairs = plan_pairs(prefix, cycle)
     cache: dict[tuple[str, str], PairTubes] = {} if pair_cache is None else pair_cache
     pairs: list[PairTubes] = []
+    for pair in extra_pairs:
+        if pair not in cache:
+            cache[pair] = _pair_tubes(abstraction, sc, pair, Hz, z_shape, S_z, Bt, horizon)
     for pair in pre_pairs + cyc_pairs:
         if pair not in cache:
             cache[pair] = _pair_tubes(abstraction, sc, pair, Hz, z_shape, S_z, Bt, horizon)

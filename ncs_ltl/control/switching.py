@@ -37,7 +37,8 @@ The pending switch with start region ``h`` takes effect at the first
 communication step ``J >= c`` at which the current plan's schedule is at
 step 0 of a pair whose source is ``h`` (the junction where the tube of the
 transition into ``h`` ends, or a step of a stay in ``h``) and ``x_J`` lies in
-``R_h``. From ``J`` on the new plan answers; its step index restarts at ``J``
+``R_h`` and in the new plan's first trigger tube (which holds ``R_h``, see
+below; the test guards a stay set smaller than its region). From ``J`` on the new plan answers; its step index restarts at ``J``
 (its schedule's step 0 is ``J``). In a final stay in ``h`` every step
 qualifies, so the switch is immediate (``J = c``); when ``c`` is a junction
 into ``h`` it is immediate too; otherwise ``J`` is the end of the transition
@@ -68,7 +69,7 @@ guarantee of Algorithm 1 need of an initial state. From ``J`` on the run is
 the new plan's run from ``x_J``: tube containment for every ``k >= J`` and a
 trace that is the new plan's word from ``h``.
 
-If ``x_J`` is not in ``R_h`` (a disturbance outside ``W`` or a wrong model
+If ``x_J`` is not in ``R_h`` or that tube (a disturbance outside ``W`` or a wrong model
 broke the guarantee first), the switch waits for the next arrival of the
 current plan in ``h`` (the cuts go on forcing a transmission there).
 
@@ -98,7 +99,7 @@ from ..abstraction.system import Abstraction
 from ..config import Scenario
 from ..errors import ControlError, NcsLtlError
 from .packet import Packet
-from .schedule import CONTAINMENT_TOL, _scenario_of
+from .schedule import CONTAINMENT_TOL, _scenario_of, build_schedule
 from .self_triggered import SelfTriggeredController
 
 FloatArray = NDArray[np.float64]
@@ -294,9 +295,8 @@ class _Active:
         got = self._arrivals.get(region)
         if got is None:
             sch = self.ctrl.schedule
-            src = [p.source == region for p in sch.pairs]
-            got = [bool(src[j]) and int(l) == 0 for j, l in zip(sch.pair_at.tolist(), sch.step_at.tolist())]
-            self._arrivals[region] = got
+            src = np.array([p.source == region for p in sch.pairs], dtype=bool)
+            got = self._arrivals[region] = (src[sch.pair_at] & (sch.step_at == 0)).tolist()
         return got
 
     def heading(self, local: int) -> str:
@@ -328,6 +328,13 @@ class SwitchingController:
         ``"transmissions"`` on an abstraction).
     history : sequence of SwitchRecord or mapping
         Records of an earlier controller (:attr:`history`), to answer exactly as it did.
+    precompute : bool
+        Build the tubes of every transition and self-loop now (default), so
+        that a request costs only the re-plan and the new schedule's tables;
+        otherwise a request builds the tubes of the pairs not yet used (about
+        6 ms per transition of the example). The cost: on the example about
+        0.1 s and 7 MB, on a 16-region system of 233 transitions about 1 s and
+        95 MB.
 
     Raises
     ------
@@ -339,13 +346,19 @@ class SwitchingController:
 
     def __init__(self, abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str], horizon: int, *,
                  formula: str | None = None, scenario: Scenario | None = None, strategy: str = "interpolation",
-                 cost: Any = None, history: Sequence[SwitchRecord | Mapping[str, Any]] = ()) -> None:
+                 cost: Any = None, history: Sequence[SwitchRecord | Mapping[str, Any]] = (),
+                 precompute: bool = True) -> None:
         from ..planning import check_cost
 
         self.abstraction = abstraction
         self.scenario = _scenario_of(abstraction, scenario)
         self.cost = check_cost(cost)
         self._pair_cache: dict = {}
+        if precompute:
+            every = [p for p, t in abstraction.transitions.items() if t.exists]
+            every += [(r, r) for r, loop in abstraction.self_loops.items() if loop.exists]
+            build_schedule(abstraction, prefix, cycle, horizon, self.scenario, pair_cache=self._pair_cache,
+                           extra_pairs=every)
         first = SelfTriggeredController(abstraction, prefix, cycle, horizon, scenario=self.scenario,
                                         strategy=strategy, pair_cache=self._pair_cache)
         sch = first.schedule
@@ -355,6 +368,7 @@ class SwitchingController:
         self._regions = {r.name: (r.polytope.H, r.polytope.b) for r in self.scenario.regions}
         self._active = [_Active(Segment(0, 0, formula, sch.prefix, sch.cycle, (sch.prefix + sch.cycle)[0]), first)]
         self._records: list[SwitchRecord] = []
+        self._accepted: list[int] = []  # positions in _records of the accepted requests
         self._pending_ctrl: dict[int, SelfTriggeredController] = {}  # request -> controller, until it takes over
         self._plans: dict[tuple[str, str], Any] = {}  # (formula, start) -> Plan or the refusal's reason
         self._last_k = -1  # the last step answered: switches happen only at or after it
@@ -453,9 +467,10 @@ class SwitchingController:
             if prev is not None:
                 self._pending_ctrl.pop(prev.request, None)  # superseded: only its start region still matters
             self._pending_ctrl[number] = ctrl
+            active.arrivals(h)  # the cut table, built now rather than in the next packet
             rec = SwitchRecord(number, text, c, True, start=h, prefix=plan.prefix, cycle=plan.cycle,
                                cost=plan.cost, decide_s=time.perf_counter() - t0)
-        self._records.append(rec)
+        self._append(rec)
         return rec
 
     def _plan_from(self, formula: Any, start: str) -> Any:
@@ -516,7 +531,7 @@ class SwitchingController:
                 if prev is not None:
                     self._pending_ctrl.pop(prev.request, None)
                 self._pending_ctrl[rec.request] = self._controller_for(rec.prefix, rec.cycle, rec.start)
-            self._records.append(replace(rec, took_over=None))
+            self._append(replace(rec, took_over=None))
             if rec.took_over is not None:
                 waiting.append((self._records[-1], rec.took_over))
             self.next_step = max(self.next_step, rec.step)
@@ -533,19 +548,22 @@ class SwitchingController:
                 return i
         return 0
 
+    def _append(self, rec: SwitchRecord) -> None:
+        if rec.accepted:
+            self._accepted.append(len(self._records))
+        self._records.append(rec)
+
     def _last_accepted(self) -> SwitchRecord | None:
-        for rec in reversed(self._records):
-            if rec.accepted:
-                return rec
-        return None
+        return self._records[self._accepted[-1]] if self._accepted else None
 
     def _pending_at(self, k: int, seg: int) -> SwitchRecord | None:
         """The switch pending at step ``k`` under segment ``seg``: the last accepted request decided by ``k`` after it."""
         after = self._active[seg].segment.request
-        for rec in reversed(self._records):
+        for pos in reversed(self._accepted):
+            rec = self._records[pos]
             if after is not None and rec.request <= after:
                 return None
-            if rec.accepted and rec.step <= k:
+            if rec.step <= k:
                 return rec
         return None
 
@@ -556,7 +574,7 @@ class SwitchingController:
                                f"had replaced it")
         if k < self._active[-1].segment.step or k < rec.step:
             raise ControlError(f"history: request {rec.request} took over at step {k}, before it could")
-        pos = next(i for i in range(len(self._records) - 1, -1, -1) if self._records[i].request == rec.request)
+        pos = next(i for i in reversed(self._accepted) if self._records[i].request == rec.request)
         self._records[pos] = replace(rec, took_over=k)
         self._active.append(_Active(Segment(len(self._active), k, rec.formula, rec.prefix, rec.cycle, rec.start,
                                             rec.request, rec.step), ctrl))
@@ -584,7 +602,7 @@ class SwitchingController:
         x = base._check_state(x)
         seg = self._segment_index_at(k)
         pend = self._pending_at(k, seg)
-        if pend is not None and pend.took_over is None and k >= self._last_k and self._safe(seg, pend.start, k, x):
+        if pend is not None and pend.took_over is None and k >= self._last_k and self._safe(seg, pend, k, x):
             seg = self._take_over(pend, k)
             pend = None
         active = self._active[seg]
@@ -605,13 +623,14 @@ class SwitchingController:
             self.next_step = out.next_comm_step
         return out
 
-    def _safe(self, seg: int, region: str, k: int, x: FloatArray) -> bool:
-        """Whether ``k`` is a safe point for a plan from ``region``: step 0 of a pair from it, with ``x`` inside it."""
+    def _safe(self, seg: int, pend: SwitchRecord, k: int, x: FloatArray) -> bool:
+        """Whether ``k`` is a safe point for the pending plan from ``h``: step 0 of a pair from ``h`` in the current
+        plan, with ``x`` in ``R_h`` and in the new plan's first trigger tube ``X'*_0``."""
         active = self._active[seg]
-        if not active.arrivals(region)[active.ctrl.schedule.index(k - active.segment.step)]:
+        if not active.arrivals(pend.start)[active.ctrl.schedule.index(k - active.segment.step)]:
             return False
-        H, b = self._regions[region]
-        return bool(np.all(H @ x <= b + CONTAINMENT_TOL))
+        H, b = self._regions[pend.start]
+        return bool(np.all(H @ x <= b + CONTAINMENT_TOL)) and self._pending_ctrl[pend.request].in_tube(0, x)
 
     # ------------------------------------------------------------ what the disturbance models ask
     def trigger_tube(self, k: int, x: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
