@@ -396,3 +396,28 @@ def test_cli_switch_errors_are_one_line(paper_abstraction_path, paper_example_pa
     rc = cli_main(["simulate", str(paper_example_path), "--abstraction", str(paper_abstraction_path)] + extra)
     err = capsys.readouterr().err
     assert rc == 2 and match in err and err.count("\n") == 1
+
+
+# ---------------------------------------------------------------- a plan given with the request (the plan parameter)
+def test_a_given_plan_is_checked_and_followed(paper_scenario, paper_abstraction, phi1_plan, switched_runs):
+    sc, ab = paper_scenario, paper_abstraction
+    r = switched_runs[("uniform", 0)]
+    rec = r.switches[0]  # decided at 500, heading to R3
+    good = plan(ab, PHI2, "hops", start=rec.start)
+    for given, why in [((("R1",), ("R2", "R3")), "heading to R3"),
+                       (((), ("R3", "R4")), "does not satisfy"),
+                       (((), ("R3", "R9")), "not a state"),
+                       (((), ()), "cycle is empty"),
+                       ("R3 R2", "expected (prefix, cycle)")]:
+        ctrl = SwitchingController.from_plan(ab, phi1_plan, 10, scenario=sc)
+        got = ctrl.request(PHI2, rec.step, plan=given)  # at step 500 the robot is heading to R3
+        assert got.start == rec.start == "R3"
+        assert not got.accepted and why in got.reason and "\n" not in got.reason, (given, got.reason)
+        assert ctrl.pending is None
+    run = simulate(sc, ab, phi1_plan, STEPS, "uniform", 0, switches=[(500, PHI2, (good.prefix, good.cycle))])
+    rec2 = run.switches[0]
+    assert rec2.accepted and rec2.cost == "given" and (rec2.prefix, rec2.cycle) == (good.prefix, good.cycle)
+    assert rec2.as_request() == (rec2.step, PHI2, (good.prefix, good.cycle))
+    again = simulate(sc, ab, phi1_plan, STEPS, "uniform", 0, switches=[rec2.as_request()])
+    assert np.array_equal(again.states, run.states)
+    assert verify_switched_run(sc, ab, run.segments, run.states, run.comm_steps).ok

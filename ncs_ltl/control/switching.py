@@ -157,7 +157,7 @@ class SwitchRecord:
     prefix, cycle : tuple of str
         The new plan (accepted requests), starting in ``start``.
     cost : str or None
-        What the new plan minimises.
+        What the new plan minimises (``"given"``: a plan given with the request, not planned).
     took_over : int or None
         The step at which the new plan took over (None: pending, superseded or refused).
     decide_s : float
@@ -179,6 +179,13 @@ class SwitchRecord:
     def word(self) -> str:
         """The new plan as text, ``R3 (R4)^w`` (empty for a refusal)."""
         return _word(self.prefix, self.cycle) if self.accepted else ""
+
+    def as_request(self) -> tuple:
+        """What an offline run is given to decide this request the same way: ``(step, formula)``, or
+        ``(step, formula, (prefix, cycle))`` for a given plan (:func:`ncs_ltl.simulation.simulate`'s ``switches``)."""
+        if self.cost == "given":
+            return (self.step, self.formula, (self.prefix, self.cycle))
+        return (self.step, self.formula)
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready mapping (what is announced; :meth:`from_dict` reads it back)."""
@@ -426,7 +433,7 @@ class SwitchingController:
                 "new": new.to_dict(), "old": old.to_dict()}
 
     # ------------------------------------------------------------ requests
-    def request(self, formula: Any, step: int | None = None) -> SwitchRecord:
+    def request(self, formula: Any, step: int | None = None, *, plan: Any = None) -> SwitchRecord:
         """Decide a request to follow ``formula`` at once: accept it (the pending switch) or refuse it.
 
         Parameters
@@ -436,6 +443,10 @@ class SwitchingController:
         step : int, optional
             The communication step it is decided at (default :attr:`next_step`, the
             controller's next communication step); not before :attr:`next_step`.
+        plan : (prefix, cycle), optional
+            A plan to follow instead of planning the formula (a plan file): it must
+            start in the region the robot is heading to, use transitions of the
+            abstraction, and satisfy the formula (Spot); its record's cost is ``"given"``.
 
         Returns
         -------
@@ -457,8 +468,12 @@ class SwitchingController:
         h = active.heading(c - active.segment.step)
         text = formula.strip() if isinstance(formula, str) else formula
         try:
-            plan = self._plan_from(text, h)
-            ctrl = self._controller_for(plan.prefix, plan.cycle, h)
+            if plan is None:
+                got = self._plan_from(text, h)
+                prefix, cycle, cost = got.prefix, got.cycle, got.cost
+            else:
+                (prefix, cycle), cost = self._given_plan(text, plan, h), "given"
+            ctrl = self._controller_for(prefix, cycle, h)
         except NcsLtlError as exc:
             rec = SwitchRecord(number, str(text), c, False, reason=str(exc), start=h,
                                decide_s=time.perf_counter() - t0)
@@ -468,8 +483,8 @@ class SwitchingController:
                 self._pending_ctrl.pop(prev.request, None)  # superseded: only its start region still matters
             self._pending_ctrl[number] = ctrl
             active.arrivals(h)  # the cut table, built now rather than in the next packet
-            rec = SwitchRecord(number, text, c, True, start=h, prefix=plan.prefix, cycle=plan.cycle,
-                               cost=plan.cost, decide_s=time.perf_counter() - t0)
+            rec = SwitchRecord(number, text, c, True, start=h, prefix=tuple(prefix), cycle=tuple(cycle),
+                               cost=cost, decide_s=time.perf_counter() - t0)
         self._append(rec)
         return rec
 
@@ -494,6 +509,33 @@ class SwitchingController:
         if isinstance(got, str):
             raise PlanningError(got)
         return got
+
+    def _given_plan(self, formula: Any, plan: Any, start: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """A given plan, checked: it starts in ``start`` and its word satisfies the formula (Spot)."""
+        from ..errors import PlanningError
+        from ..planning.ltl import accepts, check_formula
+
+        try:
+            prefix, cycle = plan
+        except (TypeError, ValueError):
+            raise ControlError("plan: expected (prefix, cycle)") from None
+        prefix, cycle = _names(prefix, "plan prefix"), _names(cycle, "plan cycle")
+        if not cycle:
+            raise ControlError("plan: the cycle is empty")
+        if (prefix + cycle)[0] != start:
+            raise ControlError(f"plan: starts in {(prefix + cycle)[0]}, but the robot is heading to {start}, "
+                               f"where a new plan must start")
+        if not isinstance(formula, str) or not formula:
+            raise PlanningError("formula: a given plan needs the formula it satisfies")
+        ab = self.abstraction
+        props = [ab.labels[r] for r in ab.states]
+        check_formula(formula, props)
+        unknown = [r for r in prefix + cycle if r not in ab.labels]
+        if unknown:
+            raise ControlError(f"plan: region {unknown[0]!r} is not a state of the abstraction")
+        if not accepts(formula, [ab.labels[r] for r in prefix], [ab.labels[r] for r in cycle], props):
+            raise PlanningError(f"plan {_word(prefix, cycle)} does not satisfy {formula!r}")
+        return prefix, cycle
 
     def _controller_for(self, prefix: Sequence[str], cycle: Sequence[str], start: str) -> SelfTriggeredController:
         ctrl = SelfTriggeredController(self.abstraction, prefix, cycle, self.horizon, scenario=self.scenario,

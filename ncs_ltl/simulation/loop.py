@@ -114,7 +114,7 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
              disturbance: str | Callable[..., FloatArray] = "uniform", seed: int = 0, horizon: int | None = None,
              *, periodic: bool = False, x0: ArrayLike | None = None,
              controller: SelfTriggeredController | SwitchingController | None = None, strategy: str | None = None,
-             switches: Sequence[tuple[int, str]] = (), cost: Any = None) -> SimResult:
+             switches: Sequence[tuple] = (), cost: Any = None) -> SimResult:
     """Run Algorithm 1 (or the periodic scheme) in closed loop.
 
     Parameters
@@ -138,9 +138,11 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
         ``"interpolation"`` (the paper's packets) or ``"optimized"``; by default
         the given controller's, else ``"interpolation"``. Ignored by the
         periodic baseline, which sends every step either way.
-    switches : sequence of (int, str)
+    switches : sequence of (int, str) or (int, str, (prefix, cycle))
         Task switch requests ``(step, formula)``: each is decided at the first
-        communication step at or after ``step`` (module docstring). A
+        communication step at or after ``step`` (module docstring); with a plan,
+        that plan is checked and followed instead of planning the formula
+        (``SwitchRecord.as_request`` gives a record back in this form). A
         :class:`~ncs_ltl.control.switching.SwitchingController` is built (or
         ``controller`` must be a fresh one).
     cost : str, optional
@@ -193,7 +195,8 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
     while True:
         k = plant.k
         while pending < len(requests) and requests[pending][0] <= k:
-            ctrl.request(requests[pending][1], k)  # decided at this communication step
+            _, formula, given = requests[pending]
+            ctrl.request(formula, k, plan=given)  # decided at this communication step
             pending += 1
         t0 = clock()
         pk = ctrl.packet(k, plant.x)
@@ -223,16 +226,15 @@ def simulate(scenario: Scenario, abstraction: Abstraction, plan: Any, steps: int
     )
 
 
-def _check_requests(switches: Sequence[tuple[int, str]]) -> list[tuple[int, str]]:
-    """``(step, formula)`` pairs, checked and in order of step (requests at one step keep their order)."""
+def _check_requests(switches: Sequence[tuple]) -> list[tuple[int, Any, Any]]:
+    """``(step, formula, plan or None)``, checked and in order of step (requests at one step keep their order)."""
     out = []
     for item in switches:
-        try:
-            step, formula = item
-        except (TypeError, ValueError):
-            raise ControlError(f"switch: expected (step, formula), got {item!r}") from None
+        if not isinstance(item, (tuple, list)) or len(item) not in (2, 3):
+            raise ControlError(f"switch: expected (step, formula) or (step, formula, (prefix, cycle)), got {item!r}")
+        step = item[0]
         if isinstance(step, bool) or not isinstance(step, (int, np.integer)) or step < 0:
             raise ControlError(f"switch: the step must be a non-negative integer, got {step!r}")
-        out.append((int(step), formula))
+        out.append((int(step), item[1], item[2] if len(item) == 3 else None))
     return sorted(out, key=lambda r: r[0])
 
