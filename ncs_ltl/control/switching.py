@@ -573,6 +573,7 @@ class SwitchingController:
                 if prev is not None:
                     self._pending_ctrl.pop(prev.request, None)
                 self._pending_ctrl[rec.request] = self._controller_for(rec.prefix, rec.cycle, rec.start)
+                active.arrivals(h)
             self._append(replace(rec, took_over=None))
             if rec.took_over is not None:
                 waiting.append((self._records[-1], rec.took_over))
