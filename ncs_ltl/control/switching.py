@@ -38,8 +38,9 @@ communication step ``J >= c`` at which the current plan's schedule is at
 step 0 of a pair whose source is ``h`` (the junction where the tube of the
 transition into ``h`` ends, or a step of a stay in ``h``) and ``x_J`` lies in
 ``R_h`` and in the new plan's first trigger tube (which holds ``R_h``, see
-below; the test guards a stay set smaller than its region). From ``J`` on the new plan answers; its step index restarts at ``J``
-(its schedule's step 0 is ``J``). In a final stay in ``h`` every step
+below; the test guards a stay set smaller than its region). From ``J`` on the
+new plan answers; its step index restarts at ``J`` (its schedule's step 0 is
+``J``). In a final stay in ``h`` every step
 qualifies, so the switch is immediate (``J = c``); when ``c`` is a junction
 into ``h`` it is immediate too; otherwise ``J`` is the end of the transition
 the robot is on (``J - c < L``).
@@ -69,9 +70,14 @@ guarantee of Algorithm 1 need of an initial state. From ``J`` on the run is
 the new plan's run from ``x_J``: tube containment for every ``k >= J`` and a
 trace that is the new plan's word from ``h``.
 
-If ``x_J`` is not in ``R_h`` or that tube (a disturbance outside ``W`` or a wrong model
-broke the guarantee first), the switch waits for the next arrival of the
-current plan in ``h`` (the cuts go on forcing a transmission there).
+If ``x_J`` is not in ``R_h`` or that tube (a disturbance outside ``W`` or a
+wrong model broke the guarantee first), the switch waits for the next arrival
+of the current plan in ``h`` (the cuts go on forcing a transmission there).
+
+A request may also give its plan (``plan=(prefix, cycle)``, the controller
+node's plan parameter): it is accepted when it starts in ``h``, uses the
+abstraction's transitions and satisfies the formula (Spot), and then switches
+the same way.
 
 Replay
 ------
@@ -600,7 +606,7 @@ class SwitchingController:
         return self._records[self._accepted[-1]] if self._accepted else None
 
     def _pending_at(self, k: int, seg: int) -> SwitchRecord | None:
-        """The switch pending at step ``k`` under segment ``seg``: the last accepted request decided by ``k`` after it."""
+        """The switch pending at step ``k`` under segment ``seg``: the last accepted request after it, decided by k."""
         after = self._active[seg].segment.request
         for pos in reversed(self._accepted):
             rec = self._records[pos]

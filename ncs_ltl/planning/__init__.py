@@ -16,5 +16,6 @@ from .product import (
 
 __all__ = [
     "COSTS", "DEFAULT_COST", "LassoSearch", "LetterAutomaton", "Plan", "accepts", "cheapest_lasso", "check_cost",
-    "check_formula", "complete_graph", "edge_weights", "from_start", "plan", "plan_with_automaton", "shortest_lasso", "translate",
+    "check_formula", "complete_graph", "edge_weights", "from_start", "plan", "plan_with_automaton", "shortest_lasso",
+    "translate",
 ]

@@ -477,7 +477,8 @@ def verify_switched_run(scenario: Scenario, abstraction: Abstraction, segments: 
         # Equal steps: a plan replaced before it answered (a request decided at its first step, e.g. k = 0).
         if segs[i][0] < segs[i - 1][0] or (segs[i][0] == segs[i - 1][0] and i + 1 < len(segs)
                                             and segs[i + 1][0] == segs[i][0]):
-            raise ControlError(f"segment {i}: starts at step {segs[i][0]}, not after segment {i - 1} ({segs[i - 1][0]})")
+            raise ControlError(f"segment {i}: starts at step {segs[i][0]}, not after segment {i - 1} "
+                               f"({segs[i - 1][0]})")
     if segs[-1][0] >= N:
         raise ControlError(f"segment {len(segs) - 1}: starts at step {segs[-1][0]}, after the run's last state")
     comm = None if comm_steps is None else np.sort(np.asarray(comm_steps, dtype=int))
