@@ -23,9 +23,17 @@ Prints three tables:
 The 16-region system is this benchmark's own (not a scenario file of the
 project): the example's dynamics, sets and outer box without obstacles, and a
 4 x 4 grid of 1 x 1 regions centred at +-1.15 and +-3.4 (p1 at the lower
-left, row by row). Its abstraction is built once per run (about 25 s on a quiet
-machine) unless ``--grid-abstraction FILE`` gives a saved one
-(``--save-grid FILE`` saves it).
+left, row by row); 233 of its 240 transitions and 14 of 16 self-loops exist
+(the drift of A at the corners R4 and R13 leaves them without a stay, and a
+few routes into them are missing). Its abstraction is built once per run
+(53 s on the shared 2-core machine) unless ``--grid-abstraction FILE`` gives a
+saved one (``--save-grid FILE`` saves it).
+
+A note on the times: with every transition's tubes precomputed, a process
+holds about 100,000 tracked objects on the 16-region system and one full
+garbage collection takes about 40 ms; ``gc.freeze()`` after start-up (a
+controller node should call it) takes that to 0. This benchmark does not
+freeze, so a rare spike in the max column can be a collection.
 
 Usage::
 
