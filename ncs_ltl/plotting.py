@@ -19,6 +19,7 @@ Plots show the first two coordinates of the scene's projection (:mod:`ncs_ltl.sc
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
@@ -178,12 +179,49 @@ def run_figure_data(scenario: Scenario, abstraction: "Abstraction", result: "Sim
     from .control import SelfTriggeredController
     from .scene import build_scene, project, run_series
 
-    scene = build_scene(scenario, abstraction, result.prefix, result.cycle)
     X = np.asarray(result.states, dtype=float)
     ks = np.asarray(result.comm_steps, dtype=int)
-    ctrl = SelfTriggeredController(abstraction, result.prefix, result.cycle, result.horizon, scenario=scenario)
-    series = run_series(ctrl, X, ks, result.l_star if len(result.l_star) == len(ks) else None)
+    l_star = result.l_star if len(result.l_star) == len(ks) else None
+    segments = list(result.segments)
+    if len(segments) <= 1:
+        scene = build_scene(scenario, abstraction, result.prefix, result.cycle)
+        ctrl = SelfTriggeredController(abstraction, result.prefix, result.cycle, result.horizon, scenario=scenario)
+        series = run_series(ctrl, X, ks, l_star)
+    else:  # task switches: every segment's tubes, and each segment's series on its own plan, stitched
+        scenes = [build_scene(scenario, abstraction, sg.prefix, sg.cycle) for sg in segments]
+        tubes = {(t.name, t.sample, t.step): t for sc in scenes for t in sc.tubes}
+        nominals = {(nm.name, nm.sample): nm for sc in scenes for nm in sc.nominals}
+        scene = dataclasses.replace(scenes[0], tubes=tuple(tubes.values()), nominals=tuple(nominals.values()),
+                                    plan_text=" | ".join(sc.plan_text for sc in scenes),
+                                    tube_steps={k: v for sc in scenes for k, v in sc.tube_steps.items()})
+        series = _switched_series(scenario, abstraction, result, segments, X, ks, l_star)
     return RunFigureData(scene, project(X, scene.axes), ks, project(X[ks], scene.axes), series, title or "")
+
+
+def _switched_series(scenario: Scenario, abstraction: "Abstraction", result: "SimResult", segments: list,
+                     X: np.ndarray, ks: np.ndarray, l_star: np.ndarray | None):
+    """The series of a switched run: margins on each segment's own tubes (its plan's step ``k - step``), and
+    the lower bound as the sum of the segments' bounds (each segment starts with a transmission)."""
+    from .control import SelfTriggeredController
+    from .scene import RunSeries, run_series
+
+    N = X.shape[0] - 1
+    margin = np.empty(N + 1)
+    bound = np.empty(N + 1, dtype=int)
+    done = 0
+    for i, sg in enumerate(segments):
+        end = segments[i + 1].step if i + 1 < len(segments) else N + 1
+        ctrl = SelfTriggeredController(abstraction, sg.prefix, sg.cycle, result.horizon, scenario=scenario,
+                                       start=sg.start)
+        part = run_series(ctrl, X[sg.step:end + (1 if end <= N else 0)], ks[(ks >= sg.step) & (ks < end)] - sg.step)
+        margin[sg.step:end] = part.margin[: end - sg.step]
+        bound[sg.step:end] = done + part.lower_bound[: end - sg.step]
+        done = int(bound[end - 1]) if end - 1 >= sg.step else done
+    sent = np.zeros(N + 1, dtype=int)
+    np.add.at(sent, ks[ks <= N], 1)
+    ls = np.full(ks.shape[0], -1, dtype=int) if l_star is None else np.asarray(l_star, dtype=int)
+    return RunSeries(np.unique(ks), ls if ls.shape[0] == np.unique(ks).shape[0] else
+                     np.full(np.unique(ks).shape[0], -1, dtype=int), margin, np.cumsum(sent), bound)
 
 
 def run_figure(scenario: Scenario, abstraction: "Abstraction", result: "SimResult", path: str | Path, *,

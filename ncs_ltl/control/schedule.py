@@ -312,7 +312,9 @@ def _check_names(seq: Sequence[str], where: str, states: Sequence[str]) -> tuple
 
 
 def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Sequence[str], horizon: int,
-                   scenario: Scenario | None = None) -> Schedule:
+                   scenario: Scenario | None = None, *, start: str | None = None,
+                   pair_cache: dict[tuple[str, str], PairTubes] | None = None,
+                   extra_pairs: Sequence[tuple[str, str]] = ()) -> Schedule:
     """Unroll a plan over an abstraction into the per-step tube tables.
 
     Parameters
@@ -325,6 +327,15 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
         Prediction horizon ``H``; the reach-set supports are tabulated up to it.
     scenario : Scenario, optional
         The scenario the abstraction was built for (rebuilt from the file when omitted).
+    start : str, optional
+        The plan's first region when it is not the initial one (a plan made
+        after a task switch, :mod:`ncs_ltl.control.switching`).
+    pair_cache : dict, optional
+        ``(source, target) -> PairTubes`` shared between schedules of the same
+        abstraction, scenario and horizon (filled as pairs are built).
+    extra_pairs : sequence of (str, str)
+        Pairs to build into ``pair_cache`` as well (a controller that may switch
+        plans builds every transition's tubes once, up front).
 
     Raises
     ------
@@ -342,8 +353,10 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     if not cycle:
         raise ControlError("plan cycle: is empty (a plan is prefix (cycle)^omega with a non-empty cycle)")
     first = (prefix + cycle)[0]
-    if first != abstraction.init:
+    if start is None and first != abstraction.init:
         raise ControlError(f"plan: starts in {first!r}, but the abstraction's initial region is {abstraction.init!r}")
+    if start is not None and first != start:
+        raise ControlError(f"plan: starts in {first!r}, but its start region is {start!r}")
 
     sc = _scenario_of(abstraction, scenario)
     n = abstraction.A.shape[0]
@@ -357,14 +370,17 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     pre_pairs, cyc_pairs = plan_pairs(prefix, cycle)
     # Each tube slot tabulates its reach supports over 0..H: check the memory before any table is built.
     slots = sum((t.L + 1) * len(t.samples) if (t := abstraction.transitions.get(pr)) is not None else 1
-                for pr in set(pre_pairs + cyc_pairs))
+                for pr in set(pre_pairs + cyc_pairs + list(extra_pairs)))
     rows = max([Hz.shape[0]] + [r.polytope.H.shape[0] for r in sc.regions])
     require_memory(f"horizon: H = {horizon}", 8.0 * (slots + 1) * (horizon + 1) * rows)
     S_z = disturbance_reach_support(abstraction.A, sc.W, Hz, horizon)
     Bt = abstraction.B.T
 
-    cache: dict[tuple[str, str], PairTubes] = {}
+    cache: dict[tuple[str, str], PairTubes] = {} if pair_cache is None else pair_cache
     pairs: list[PairTubes] = []
+    for pair in extra_pairs:
+        if pair not in cache:
+            cache[pair] = _pair_tubes(abstraction, sc, pair, Hz, z_shape, S_z, Bt, horizon)
     for pair in pre_pairs + cyc_pairs:
         if pair not in cache:
             cache[pair] = _pair_tubes(abstraction, sc, pair, Hz, z_shape, S_z, Bt, horizon)
