@@ -17,6 +17,7 @@ CORE = [
     "matplotlib>=3.8,<4",
     "PyYAML>=6,<7",
     "tqdm>=4.66,<5",
+    "dask[distributed]>=2024.1",
 ]
 
 setup(

@@ -6,7 +6,7 @@ A scenario is a YAML mapping (see ``config/paper_example.yaml`` and the README):
 
     name: paper_example
     dynamics: {continuous: {A: [[...]], B: [[...]]}, period: 0.05}   # or {discrete: {A, B}}
-    sets: {U: <polytope>, W: <polytope>, Z: <polytope>}
+    sets: {U: <polytope>, W: <polytope>, Z: <polytope> | auto | {lqr: {Q: [[...]], R: [[...]]}}}
     workspace: {outer: <polytope>, obstacles: {O1: <polytope>, ...}}
     regions: {R1: {proposition: p1, <polytope keys>}, ...}
     x0: [-4, -4]
@@ -87,6 +87,12 @@ class AbstractionSettings:
         Weight of the tube sizes in the second stage's objective.
     margin_weight : float
         Weight of the landing margins in the second stage's objective.
+    z_max_facets : int
+        Most facets of a computed tube shape (``sets.Z: auto`` or ``{lqr: ...}``);
+        at least ``n + 1``.
+    z_max_vertices : int
+        Most vertices of a computed tube shape (the tube LP has ``L p m`` input
+        variables for ``p`` vertices, and the controller triangulates them).
     """
 
     seed: int = 0
@@ -99,6 +105,8 @@ class AbstractionSettings:
     second_stage: bool = True
     tube_weight: float = 1.0
     margin_weight: float = 1.0
+    z_max_facets: int = 32
+    z_max_vertices: int = 64
 
 
 @dataclass(frozen=True)
@@ -222,7 +230,8 @@ def scenario_from_dict(raw: Any) -> Scenario:
             raise ScenarioError(f"sets.{key}: missing")
     U = _polytope(sets["U"], f"sets.U", m)
     W = _polytope(sets["W"], f"sets.W", n)
-    Z = _polytope(sets["Z"], f"sets.Z", n)
+    z_weights = _tube_shape_spec(sets["Z"], n, m)  # Z: auto / {lqr: ...} is computed once the regions are known
+    Z = _polytope(sets["Z"], f"sets.Z", n) if z_weights is None else U
     for key, P in (("U", U), ("W", W), ("Z", Z)):
         if np.any(P.b <= 1e-12):
             raise ScenarioError(f"sets.{key}: must contain the origin in its interior")
@@ -275,6 +284,11 @@ def scenario_from_dict(raw: Any) -> Scenario:
         raise ScenarioError(f"horizon: must be a positive integer, got {horizon!r}")
 
     settings = _settings(raw.get("abstraction") or {})
+    if settings.z_max_facets < n + 1:
+        raise ScenarioError(f"abstraction.z_max_facets: must be at least n + 1 = {n + 1} (a bounded polytope "
+                            f"in {n} dimensions), got {settings.z_max_facets}")
+    if z_weights is not None:
+        Z = _computed_tube_shape(z_weights, model, U, W, outer, regions, settings)
     name = raw.get("name", "scenario")
     if not isinstance(name, str):
         raise ScenarioError("name: must be a string")
@@ -386,6 +400,44 @@ def _polytope(value: Any, where: str, dim: int) -> Polytope:
     return P
 
 
+def _tube_shape_spec(value: Any, n: int, m: int) -> tuple[np.ndarray, np.ndarray] | tuple[()] | None:
+    """``sets.Z``: ``None`` for a polytope, ``()`` for ``auto``, ``(Q, R)`` for ``{lqr: {Q: .., R: ..}}``."""
+    if value == "auto":
+        return ()
+    if not (isinstance(value, dict) and "lqr" in value):
+        if isinstance(value, str):
+            raise ScenarioError(f"sets.Z: {value!r} is not a polytope; give a polytope, 'auto' or {{lqr: {{Q, R}}}}")
+        return None
+    _no_unknown(value, {"lqr"}, "sets.Z.")
+    w = _mapping(value["lqr"], "sets.Z.lqr")
+    _no_unknown(w, {"Q", "R"}, "sets.Z.lqr.")
+    out = []
+    for key, size, need in (("Q", n, "positive semi-definite"), ("R", m, "positive definite")):
+        if key not in w:
+            raise ScenarioError(f"sets.Z.lqr.{key}: missing")
+        M = _matrix(w[key], f"sets.Z.lqr.{key}", rows=size, cols=size)
+        if not np.allclose(M, M.T, rtol=1e-12, atol=1e-12):
+            raise ScenarioError(f"sets.Z.lqr.{key}: must be symmetric")
+        low = float(np.min(np.linalg.eigvalsh(M)))
+        if low < -1e-12 * max(1.0, float(np.max(np.abs(M)))) or (key == "R" and low <= 0):
+            raise ScenarioError(f"sets.Z.lqr.{key}: must be {need} (smallest eigenvalue {low:.3g})")
+        out.append(M)
+    return out[0], out[1]
+
+
+def _computed_tube_shape(weights, model: LTIModel, U: Polytope, W: Polytope, outer: Polytope,
+                         regions: list, settings: "AbstractionSettings") -> Polytope:
+    """``Z: auto`` or ``Z: {lqr: ...}``: the λ-contractive shape of an LQR feedback (abstraction/shapes.py)."""
+    from .abstraction.shapes import ShapeError, cached_shape
+
+    V = [r.polytope.vertices for r in regions]
+    reference = np.mean([0.5 * (v.max(axis=0) - v.min(axis=0)) for v in V], axis=0)
+    try:
+        return cached_shape(weights, model, U, W, outer, reference, settings.z_max_facets, settings.z_max_vertices)
+    except ShapeError as exc:
+        raise ScenarioError(f"sets.Z: {exc}") from None
+
+
 def _touch(P: Polytope, Q: Polytope) -> bool:
     """True when two polytopes share at least a boundary point (closed sets intersect)."""
     from scipy.optimize import linprog
@@ -430,4 +482,6 @@ def _settings(value: Any) -> AbstractionSettings:
         raise ScenarioError("abstraction.speed_fraction: must be in (0, 1]")
     if s.max_cover_samples < 1:
         raise ScenarioError("abstraction.max_cover_samples: must be at least 1")
+    if s.z_max_vertices < 2:
+        raise ScenarioError("abstraction.z_max_vertices: must be at least 2")
     return s

@@ -48,3 +48,29 @@ def zero_order_hold(Ac: ArrayLike, Bc: ArrayLike, period: float) -> LTIModel:
     M[:n, n:] = Bcm
     E = expm(M * period)
     return LTIModel(E[:n, :n].copy(), E[:n, n:].copy(), float(period))
+
+
+def lqr_gain(model: LTIModel, Q: ArrayLike, R: ArrayLike) -> NDArray[np.float64]:
+    """Discrete LQR feedback ``u = K x`` of ``model`` for the weights ``Q`` (n x n) and ``R`` (m x m).
+
+    ``K = -(R + B' P B)^{-1} B' P A`` with ``P`` the stabilising solution of the
+    discrete algebraic Riccati equation (``scipy.linalg.solve_discrete_are``).
+
+    Raises
+    ------
+    ValueError
+        When the Riccati equation has no stabilising solution (``(A, B)`` not
+        stabilisable or ``(A, Q)`` not detectable) or ``A + B K`` is not stable.
+    """
+    from scipy.linalg import solve_discrete_are
+
+    A, B = model.A, model.B
+    Qm, Rm = np.asarray(Q, dtype=float), np.asarray(R, dtype=float)
+    try:
+        P = solve_discrete_are(A, B, Qm, Rm)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise ValueError(f"the Riccati equation has no stabilising solution ({exc})") from None
+    K = -np.linalg.solve(Rm + B.T @ P @ B, B.T @ P @ A)
+    if not np.all(np.isfinite(K)) or np.max(np.abs(np.linalg.eigvals(A + B @ K))) >= 1.0:
+        raise ValueError("the LQR feedback does not stabilise the model ((A, B) not stabilisable?)")
+    return K

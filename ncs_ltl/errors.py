@@ -29,3 +29,7 @@ class PlanningError(NcsLtlError, ValueError):
 
 class ControlError(NcsLtlError, ValueError):
     """The controller was given an input it cannot act on (shape, NaN, step)."""
+
+
+class ClusterError(NcsLtlError, RuntimeError):
+    """Parallel work cannot run as asked: a bad worker count, a Dask scheduler that does not answer."""

@@ -262,10 +262,12 @@ def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope, exact: bool = T
     ``max( max_i (H_i x - b_i) / h_Z(-H_i),  max_k (-Hz_k x - h_P(-Hz_k)) )``
 
     (a separating-axis test), evaluated for all points at once. Otherwise (n >= 3
-    and not both boxes) that formula is only a lower bound (returned as is when
-    ``exact`` is false, e.g. for coarse grids), and the exact value is one LP for
-    all points together, ``min sum_r eps_r  s.t.  P.H y_r <= P.b,
-    Hz (y_r - x_r) <= eps_r``, which separates into one small problem per point.
+    and not both boxes) the facet normals of ``P (+) (-Z)`` are more than those
+    (Qhull finds them once per pair of sets, from the sums of their vertices), and
+    the same closed form over them is exact:
+    ``max_f (f . x - h_P(f)) / h_Z(-f)``, since ``P (+) (-eps Z)`` has the same
+    facet normals ``f`` for every ``eps > 0``, with offsets ``h_P(f) + eps h_Z(-f)``.
+    ``exact=False`` keeps the (cheaper, lower-bound) separating-axis formula.
     """
     X = np.atleast_2d(np.asarray(x, dtype=float))
     Hz = gauge_matrix(Z)
@@ -273,7 +275,29 @@ def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope, exact: bool = T
         return np.zeros(0)
     if not exact or X.shape[1] <= 2 or (Z.box is not None and P.box is not None):
         return _separating_axis_distance(X, Z, Hz, P)
-    return _distance_lp(X, Hz, P)
+    F, hP, hZ = _sum_normals(Z, P)
+    return np.maximum(((X @ F.T - hP[None, :]) / hZ[None, :]).max(axis=1), 0.0)
+
+
+# (id(Z), id(P)) -> (Z, P, normals, h_P, h_Z(-normals)); the sets are kept so that ids stay theirs.
+_SUM_NORMALS: dict[tuple[int, int], tuple] = {}
+
+
+def _sum_normals(Z: "Polytope", P: "Polytope") -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Facet normals ``f`` of ``P (+) (-Z)`` with ``h_P(f)`` and ``h_Z(-f)`` (cached per pair of sets)."""
+    key = (id(Z), id(P))
+    hit = _SUM_NORMALS.get(key)
+    if hit is None:
+        V = (P.vertices[:, None, :] - Z.vertices[None, :, :]).reshape(-1, P.dim)
+        try:
+            hull = ConvexHull(V)
+        except QhullError as exc:
+            raise GeometryError("gauge distance: the Minkowski sum of a set and Z is degenerate") from exc
+        F = _unique_rows(np.round(hull.equations[:, :-1], 12), 1e-9)
+        if len(_SUM_NORMALS) > 4096:
+            _SUM_NORMALS.clear()
+        hit = _SUM_NORMALS[key] = (Z, P, F, P.support(F), Z.support(-F))
+    return hit[2], hit[3], hit[4]
 
 
 def _separating_axis_distance(X: FloatArray, Z: Polytope, Hz: FloatArray, P: Polytope) -> FloatArray:

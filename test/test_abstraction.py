@@ -20,7 +20,7 @@ from ncs_ltl.abstraction.build import build_abstraction
 from ncs_ltl.abstraction.certificate import certify
 from ncs_ltl.abstraction.system import load_abstraction, save_abstraction
 from ncs_ltl.config import load_scenario, scenario_from_dict
-from ncs_ltl.errors import AbstractionError
+from ncs_ltl.errors import AbstractionError, ScenarioError
 
 REPO = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
@@ -162,19 +162,22 @@ def test_unreachable_pairs_are_missing_with_their_reason(tmp_path):
     ab = build_abstraction(scenario_from_dict(_walled_scenario()))
     for key in (("thin", "goal"), ("goal", "thin")):
         t = ab.transitions[key]
-        assert not t.exists and t.reason == "no route"
+        assert not t.exists and t.reason == "no path"
     assert len(ab.transition_system().edges) == sum(s.exists for s in ab.self_loops.values())
     report = certify(save_abstraction(ab, tmp_path / "walled.json"))
     assert report.ok, report.format()
 
 
-def test_disturbance_too_large_makes_the_lp_infeasible():
+def test_disturbance_too_large_stops_before_any_tube_lp():
     raw = yaml.safe_load((DATA / "scenario_cover.yaml").read_text())
     raw["sets"]["W"] = {"linf": 0.5}  # the input moves the state by at most 0.4 per step
-    ab = build_abstraction(scenario_from_dict(raw))
-    for t in ab.transitions.values():
-        assert not t.exists and t.reason == "LP infeasible"
-    assert not any(s.exists for s in ab.self_loops.values())
+    sc = scenario_from_dict(raw)
+    # Independent reason: with |B u|_inf <= 0.4 < 0.5 = h_W(e_1), no input can pull a vertex of any
+    # tube back by the disturbance's reach along the first axis (A = I here).
+    assert np.max(np.abs(sc.model.B) @ np.full(2, 4.0)) < 0.5
+    with pytest.raises(ScenarioError, match=r"^sets\.Z: Z cannot be kept") as err:
+        build_abstraction(sc)
+    assert "enlarge U or shrink W" in str(err.value) and "\n" not in str(err.value)
 
 
 def test_second_stage_grows_tubes_over_the_paper_objective(paper_scenario, paper_abstraction):
@@ -200,6 +203,6 @@ def test_cli_abstract_prints_the_table_and_writes_the_file(tmp_path, paper_abstr
     assert "transitions: 16" in proc.stdout
     assert "abstraction" in proc.stderr  # the progress bar
     d = json.loads(out.read_text())
-    assert d["format"] == "ncs_ltl.abstraction/1" and len(d["transitions"]) == 12
+    assert d["format"] == "ncs_ltl.abstraction/2" and len(d["transitions"]) == 12
     # Another process, the same seed: the same file as the one built in this process.
     assert out.read_bytes() == Path(paper_abstraction_path).read_bytes()

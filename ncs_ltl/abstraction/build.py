@@ -1,12 +1,16 @@
 """Build the abstraction of a scenario: the finite transition system of Section IV with its tubes.
 
-For every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Section IV-B):
+Before any tube LP the shape Z is tested (:func:`~ncs_ltl.abstraction.shapes.keepability`):
+a shape that no input in U keeps under W stops the build at once with one line and
+the remedy. Then the self-loops (:mod:`~ncs_ltl.abstraction.invariance`; a region
+that is not invariant gets an inner stay set ``S``, and every transition into it
+ends in ``S``), then every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Section IV-B):
 
-1. an OMPL route in ``X_ij`` from the Chebyshev centre of ``R_i`` to that of
-   ``R_j`` that keeps a clearance of 80 % of the best corridor's bottleneck
-   (measured on a grid), so that tubes along it can be large
-   (:mod:`~ncs_ltl.abstraction.trajectory`; all routes of a build are planned in
-   one forked child process, see there);
+1. a route in ``X_ij`` from the Chebyshev centre of ``R_i`` to that of ``R_j``
+   that keeps a clearance of 80 % of the best corridor's bottleneck (measured on
+   a grid), then half of it, then none; OMPL first, a grid search when OMPL finds
+   nothing (:mod:`~ncs_ltl.abstraction.trajectory`; every route in its own seeded
+   child process, :mod:`~ncs_ltl.abstraction.planner`);
 2. a dynamically feasible nominal trajectory along it (OSQP);
 3. ``eps_bar_l`` at every nominal state, Problem 1 (HiGHS), (D.1); when one
    tube cannot contain ``R_i``, Remark 2's cover: ``R_i`` is split into grid
@@ -16,13 +20,15 @@ For every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Section IV-B):
    (:mod:`~ncs_ltl.abstraction.tubes`).
 
 A pair for which this fails is kept as a missing transition with its reason:
-``"no route"`` (no OMPL route or no feasible nominal trajectory along it),
-``"LP infeasible"``, ``"D.1 fails"`` or ``"D.2 fails"``. Each step is retried
-with a slower nominal (``L`` times 1.5, then 2.25) before giving up. Self-loops
-come from :mod:`~ncs_ltl.abstraction.invariance`.
+``"no path"`` (no route with clearance in ``X_ij``), ``"no feasible nominal
+(<bound>)"`` (the bound the nominal QP breaks), ``"LP infeasible"``, ``"D.1
+fails"`` or ``"D.2 fails"``. Each step is retried with a slower nominal (``L``
+times 1.5, then 2.25) before giving up.
 
-Nothing here draws random numbers except OMPL (seeded), so the same scenario and
-seed give the same file, byte for byte.
+Pairs are independent and run in parallel (:mod:`~ncs_ltl.abstraction.parallel`:
+a process pool on every core by default, or Dask). Nothing here draws random
+numbers except OMPL, seeded per route, so the same scenario and seed give the same
+file, byte for byte, whatever the number of workers or the engine.
 """
 
 from __future__ import annotations
@@ -33,12 +39,16 @@ from typing import Callable
 
 import numpy as np
 
-from ..config import Region, Scenario
-from ..geometry import gauge_matrix
+from ..config import Region, Scenario, scenario_from_dict
+from ..errors import ScenarioError
+from ..geometry import Polytope, gauge_matrix
 from .invariance import self_loops
-from .system import Abstraction, Transition, TubeSample
+from .planner import planner, route_seed
+from .shapes import keepability
+from .system import Abstraction, SelfLoop, Transition, TubeSample
 from .trajectory import (
-    ClearanceGrid, FreeSpace, Nominal, Route, nominal_trajectory, plan_routes, route_job, steps_for,
+    ClearanceGrid, FreeSpace, Nominal, Route, grid_route, nominal_failure, nominal_trajectory, route_job, steps_for,
+    straight_clear,
 )
 from .tubes import (
     TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, solve_problem1,
@@ -52,7 +62,11 @@ Progress = Callable[[int, int, str], None]
 SLOWDOWNS = (1.0, 1.5, 2.25)
 
 # Order in which failure reasons are reported: the furthest stage reached wins.
-_REASON_RANK = {"no route": 0, "LP infeasible": 1, "D.1 fails": 2, "D.2 fails": 3}
+_REASON_RANK = {"no path": 0, "no feasible nominal": 1, "LP infeasible": 2, "D.1 fails": 3, "D.2 fails": 4}
+
+
+def _rank(reason: str) -> int:
+    return _REASON_RANK[reason.split(" (")[0]]
 
 
 def free_space(scenario: Scenario, i: int, j: int) -> FreeSpace:
@@ -71,7 +85,39 @@ class _Attempt:
     checks: dict
 
 
-def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> Abstraction:
+def check_tube_shape(scenario: Scenario) -> None:
+    """Fail fast: raise :class:`ScenarioError` (one line, with the remedy) when no tube of shape Z can be kept.
+
+    One small LP (:func:`~ncs_ltl.abstraction.shapes.keepability`) before any tube
+    LP. When it fails, tubes of this shape can only grow along any trajectory, and
+    all but the shortest transitions must fail.
+    """
+    keep = keepability(scenario.model, scenario.Z, scenario.U, scenario.W)
+    if keep.ok:
+        return
+    spec = scenario.raw["sets"]["Z"]
+    what = "the computed tube shape" if spec == "auto" or (isinstance(spec, dict) and "lqr" in spec) else "Z"
+    remedy = "give Z: auto (a shape from an LQR feedback, see the README)"
+    if what == "Z":
+        from .shapes import ShapeError, auto_shape
+
+        V = [r.polytope.vertices for r in scenario.regions]
+        ref = np.mean([0.5 * (v.max(axis=0) - v.min(axis=0)) for v in V], axis=0)
+        try:
+            auto = auto_shape(scenario.model, scenario.U, scenario.W, scenario.outer, ref)
+            auto_ok = keepability(scenario.model, auto.Z, scenario.U, scenario.W).ok
+        except ShapeError:
+            auto_ok = False
+        if not auto_ok:
+            remedy = "no LQR shape can be kept either: the input cannot reject W (enlarge U or shrink W)"
+    else:
+        remedy = "the input cannot reject W with this feedback (enlarge U, shrink W, or try other LQR weights)"
+    raise ScenarioError(f"sets.Z: {what} cannot be kept under A, B, U and W (no tube size eps and vertex inputs "
+                        f"in U map eps Z into eps Z - W), so tubes can only grow; {remedy}")
+
+
+def build_abstraction(scenario: Scenario, progress: Progress | None = None, *, workers: int | None = None,
+                      engine: str = "process", scheduler: str | None = None) -> Abstraction:
     """Compute the transition system of ``scenario`` with its tubes and vertex inputs.
 
     Parameters
@@ -79,20 +125,37 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> A
     scenario : Scenario
         A validated scenario.
     progress : callable, optional
-        ``progress(done, total, label)``, called after the route queries are set
-        up and after each pair and each self-loop.
+        ``progress(done, total, label)``, called after each self-loop and after each pair.
+    workers : int, optional
+        Processes that compute pairs (default: every core, ``os.cpu_count()``; 1
+        computes them in this process).
+    engine : str
+        ``"process"`` (a process pool, the default) or ``"dask"`` (Dask
+        distributed: the cluster at ``scheduler``, or a LocalCluster of
+        ``workers`` processes). See :mod:`~ncs_ltl.abstraction.parallel`.
+    scheduler : str, optional
+        Address of a Dask scheduler (``tcp://host:8786``); implies ``engine="dask"``.
 
     Returns
     -------
     Abstraction
         Every ordered pair as a :class:`Transition` (``exists`` with its reason
-        when not), every region's :class:`SelfLoop`.
+        when not), every region's :class:`SelfLoop`. The same for any ``workers``
+        and ``engine``.
+
+    Raises
+    ------
+    ScenarioError
+        When Z cannot be kept at all (:func:`check_tube_shape`).
     """
+    from .parallel import run_pairs
+
     t_start = time.perf_counter()
+    check_tube_shape(scenario)
     regions = scenario.regions
     N = len(regions)
     pairs = [(i, j) for i in range(N) for j in range(N) if i != j]
-    total = 1 + len(pairs) + N
+    total = len(pairs) + N
     done = 0
 
     def tick(label: str) -> None:
@@ -101,37 +164,22 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> A
         if progress is not None:
             progress(done, total, label)
 
-    centres = [r.polytope.chebyshev[0] for r in regions]
-    spaces = {(i, j): free_space(scenario, i, j) for (i, j) in pairs}
-    t_jobs = time.perf_counter()
-    grid = ClearanceGrid(scenario.Z, scenario.outer, [o.polytope for o in scenario.obstacles],
-                         [r.polytope for r in regions])
-    jobs = [route_job(spaces[(i, j)], centres[i], centres[j], grid.bottleneck((i, j), centres[i], centres[j]),
-                      grid.cell_gauge) for (i, j) in pairs]
-    share = (time.perf_counter() - t_jobs) / max(len(pairs), 1)  # grid and route queries, per pair
-    tick("route queries")
-
-    # Routes arrive while the pairs are analysed: the planner child and this process overlap.
-    transitions: dict[tuple[str, str], Transition] = {}
-    for (i, j), route in zip(pairs, plan_routes(jobs, scenario.abstraction)):
-        t0 = time.perf_counter()
-        tr = _analyse_pair(scenario, regions[i], regions[j], spaces[(i, j)], route)
-        elapsed = time.perf_counter() - t0 + route.time_s + share
-        transitions[(tr.source, tr.target)] = Transition(
-            tr.source, tr.target, tr.exists, tr.reason, tr.L, tr.samples, tr.checks, time_s=elapsed)
-        tick(f"{tr.source}->{tr.target}")
-
-    loops = {}
+    loops: dict[str, SelfLoop] = {}
     for name, loop in self_loops(scenario).items():
         loops[name] = loop
         tick(f"{name}->{name}")
+    terminals = [_terminal(scenario, loops[r.name]) for r in regions]
 
+    results = run_pairs(scenario, pairs, terminals, workers=workers, engine=engine, scheduler=scheduler,
+                        on_result=lambda tr: tick(f"{tr.source}->{tr.target}"))
+    transitions = {(tr.source, tr.target): tr for tr in results}
+    Z = scenario.Z
     return Abstraction(
         scenario_digest=scenario.digest,
         scenario_raw=scenario.raw,
         A=scenario.model.A.copy(),
         B=scenario.model.B.copy(),
-        Z_vertices=scenario.Z.vertices.copy(),
+        Z_vertices=Z.vertices.copy(),
         states=tuple(r.name for r in regions),
         labels={r.name: r.proposition for r in regions},
         init=scenario.init_region.name,
@@ -139,26 +187,113 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None) -> A
         self_loops=loops,
         seed=scenario.abstraction.seed,
         build_time_s=time.perf_counter() - t_start,
+        Z_H=Z.H.copy(),
+        Z_b=Z.b.copy(),
     )
 
 
-# ---------------------------------------------------------------- one pair
-def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: Route) -> Transition:
+def _terminal(scenario: Scenario, loop: SelfLoop) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(H, b)`` of the inner stay set of a region (the terminal set of every transition into it), or None."""
+    if not (loop.exists and loop.inner):
+        return None
+    Hz = gauge_matrix(scenario.Z)
+    return Hz, loop.eps + Hz @ loop.center
+
+
+# ---------------------------------------------------------------- one pair, in any process
+class PairContext:
+    """What every pair of one scenario shares in one process: the scenario, the clearance grid, the centres."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+        self.centres = [r.polytope.chebyshev[0] for r in scenario.regions]
+        self.grid = ClearanceGrid(scenario.Z, scenario.outer, [o.polytope for o in scenario.obstacles],
+                                  [r.polytope for r in scenario.regions])
+
+
+_CONTEXTS: dict[str, PairContext] = {}
+
+
+def pair_context(scenario_or_raw: Scenario | dict) -> PairContext:
+    """The :class:`PairContext` of a scenario in this process (built once per scenario digest)."""
+    if isinstance(scenario_or_raw, Scenario):
+        sc = scenario_or_raw
+        key = sc.digest
+    else:
+        from ..config import scenario_digest
+
+        key = scenario_digest(scenario_or_raw)
+        sc = None
+    if key not in _CONTEXTS:
+        _CONTEXTS.clear()  # one scenario at a time is enough
+        _CONTEXTS[key] = PairContext(sc if sc is not None else scenario_from_dict(scenario_or_raw))
+    return _CONTEXTS[key]
+
+
+def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
+                 terminal: tuple[np.ndarray, np.ndarray] | None) -> Transition:
+    """Route, nominal, tubes and checks of the pair ``(R_i, R_j)``; the unit of work of every engine.
+
+    ``terminal`` is the inner stay set of ``R_j`` (its H-representation), or None
+    when the transition ends in ``R_j`` itself.
+    """
+    t0 = time.perf_counter()
+    ctx = pair_context(scenario_or_raw)
+    sc = ctx.scenario
+    Ri, Rj = sc.regions[i], sc.regions[j]
+    free = free_space(sc, i, j)
+    ci, cj = ctx.centres[i], ctx.centres[j]
+    job = route_job(free, ci, cj, ctx.grid.bottleneck((i, j), ci, cj), ctx.grid.cell_gauge)
+    route = _route(sc, ctx, job, i, j)
+    target = Rj.polytope if terminal is None else Polytope.from_hrep(*terminal)
+    tr = _analyse_pair(sc, Ri, Rj, free, route, target, terminal is not None)
+    return Transition(tr.source, tr.target, tr.exists, tr.reason, tr.L, tr.samples, tr.checks,
+                      time_s=time.perf_counter() - t0)
+
+
+def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int) -> Route:
+    """Clearance levels in turn: the straight segment when it is clear, else OMPL (seeded per pair and level),
+    then the grid search (module docstring)."""
+    s = sc.abstraction
+    guard = 30.0 + 10.0 * s.planner_time
+    iterations = 0
+    t_plan = 0.0
+    for level in range(len(job.clearances)):
+        if straight_clear(job, level):  # what a planner and its simplifier end with in open space
+            return Route(np.vstack([job.start, job.goal]), float(job.clearances[level]), iterations, t_plan,
+                         "straight")
+        w, c, it, t = planner().plan(job, level, s, route_seed(s.seed, i, j) + level, guard)
+        iterations += it
+        t_plan += t
+        if w is not None:
+            return Route(np.asarray(w, dtype=float), c, iterations, t_plan, "ompl")
+        t0 = time.perf_counter()
+        g = grid_route(job, level, ctx.grid, (i, j))
+        t_plan += time.perf_counter() - t0
+        if g is not None:
+            return Route(g, float(job.clearances[level]), iterations, t_plan, "grid")
+    return Route(None, 0.0, iterations, t_plan, "")
+
+
+def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: Route, target: Polytope,
+                  inner: bool) -> Transition:
     checks: dict = {
         "route_clearance": route.clearance,
         "planner_iterations": route.iterations,
+        "route_planner": route.planner,
+        "terminal": f"stay set of {Rj.name}" if inner else Rj.name,
     }
     if route.waypoints is None:
         checks.update(D1=False, D2=False)
-        return Transition(Ri.name, Rj.name, False, "no route", 0, (), checks)
+        return Transition(Ri.name, Rj.name, False, "no path", 0, (), checks)
     best: _Attempt | None = None
     for slowdown in SLOWDOWNS:
-        attempt = _attempt(scenario, Ri, Rj, free, route.waypoints, slowdown)
+        attempt = _attempt(scenario, Ri, Rj, free, route.waypoints, slowdown, target)
         if attempt.samples is not None:
             checks.update(attempt.checks)
             L = attempt.samples[0].L
             return Transition(Ri.name, Rj.name, True, None, L, attempt.samples, checks)
-        if best is None or _REASON_RANK[attempt.reason] > _REASON_RANK[best.reason]:  # type: ignore[index]
+        if best is None or _rank(attempt.reason) > _rank(best.reason):  # type: ignore[arg-type]
             best = attempt
     assert best is not None
     checks.update(best.checks)
@@ -219,7 +354,7 @@ def _sample(tp: TubeProblem, sol, nom: Nominal, route: np.ndarray) -> TubeSample
 
 
 def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: np.ndarray,
-             slowdown: float) -> _Attempt:
+             slowdown: float, target: Polytope) -> _Attempt:
     s = scenario.abstraction
     Hz = gauge_matrix(scenario.Z)
     Zv = scenario.Z.vertices
@@ -228,15 +363,17 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
     base = {"slowdown": slowdown}
 
     def problem(nom: Nominal) -> TubeProblem:
-        return TubeProblem(scenario.model.A, scenario.model.B, Hz, Zv, hW, scenario.U, Rj.polytope,
+        return TubeProblem(scenario.model.A, scenario.model.B, Hz, Zv, hW, scenario.U, target,
                            nom.centers, free.clearance(nom.centers))
 
     # --- one sample from the Chebyshev centre.
     start = route[0]
     L = steps_for(route, scenario.model, scenario.U, s.speed_fraction, slowdown, speed)
-    nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
+    nom = _nominal(scenario, free, route, start, route[-1], L)
     if nom is None:
-        return _Attempt(None, "no route", {**base, "nominal": "QP infeasible", "D1": False, "D2": False})
+        why = nominal_failure(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
+        return _Attempt(None, f"no feasible nominal ({why})",
+                        {**base, "nominal": "QP infeasible", "D1": False, "D2": False})
     need = eps0_needed(start, Ri.polytope.vertices, Hz)
     res = _solve_sample(scenario, Ri, Rj, problem(nom), need, nom, route)
     checks = {**base, "nominal": "ok", "lp_status": res.lp_status, "eps0_needed": need, "samples": 1}
@@ -255,7 +392,7 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
         L = max(steps_for(r, scenario.model, scenario.U, s.speed_fraction, slowdown, speed) for r in sample_routes)
         samples: list[TubeSample] = []
         for pc, r in zip(pieces, sample_routes):
-            nom_m = nominal_trajectory(scenario.model, scenario.U, free, r, pc.start, r[-1], L, s.speed_fraction)
+            nom_m = _nominal(scenario, free, r, pc.start, r[-1], L)
             if nom_m is None:
                 break
             res_m = _solve_sample(scenario, Ri, Rj, problem(nom_m), eps0_needed(pc.start, pc.vertices, Hz), nom_m, r)
@@ -269,6 +406,16 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
                 **checks, "samples": len(samples), "D1": True, "D2": True,
                 "cover": f"{'x'.join(map(str, shape))} grid pieces of {Ri.name}"})
     return _Attempt(None, reason, cover_checks)
+
+
+def _nominal(scenario: Scenario, free: FreeSpace, route: np.ndarray, start: np.ndarray, goal: np.ndarray,
+             L: int) -> Nominal | None:
+    """The nominal QP with the corridor around the route, else with separating half-spaces (see there)."""
+    f = scenario.abstraction.speed_fraction
+    nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f)
+    if nom is None:
+        nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f, separating=True)
+    return nom
 
 
 def _speed_per_step(scenario: Scenario) -> float:

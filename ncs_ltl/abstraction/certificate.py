@@ -21,8 +21,15 @@ every claim of the file is checked:
   ``inside_outer`` (every tube vertex), ``clear`` (every tube is separated from
   every obstacle and every other region), ``terminal`` (the last tube's vertices
   lie in ``R_j``), ``D1`` and ``D2``;
+- ``Z``: the stored tube shape is the scenario's polytope, or, for a shape the
+  builder computed (``Z: auto`` / ``{lqr: ...}``), a bounded polytope with the
+  origin inside whose vertices (enumerated here) are the stored ``Z_vertices``
+  (any such shape is sound: the tube checks below use it as stored);
 - for each self-loop: ``vertex_inputs_in_U`` and ``invariance``
-  (``A v + B u_v in R_i - W`` for every vertex ``v`` of ``R_i``).
+  (``A v + B u_v in S - W`` for every vertex ``v`` of the stay set ``S``: the
+  region, or an inner set ``center + eps Z``, which must lie ``inside`` the
+  region); a transition into a region with an inner stay set must end in it
+  (``terminal``).
 
 How the set tests are decided: containment of a polytope in a convex set is a
 vertex test (exact). Disjointness of a tube and a polytope is shown by a
@@ -182,6 +189,41 @@ def _poly(spec: Any, n: int) -> _Poly:
     raise _Bad("a set of the scenario has none of box, linf, H/b, vertices")
 
 
+def _tube_shape(spec: Any, stored: Any, n: int, add) -> _Poly:
+    """Z: from the scenario's polytope (and the stored one must equal it), or, for a shape the builder
+    computed (``auto``, ``{lqr: ...}``), the stored H-representation with its own vertices."""
+    computed = spec == "auto" or (isinstance(spec, dict) and "lqr" in spec)
+    if stored is not None:
+        H = np.asarray(stored["H"], dtype=float).reshape(-1, n)
+        b = np.asarray(stored["b"], dtype=float).reshape(-1)
+        if H.shape[0] != b.shape[0] or not (np.all(np.isfinite(H)) and np.all(np.isfinite(b))):
+            raise _Bad("stored Z: H and b do not fit or are not finite")
+    if computed:
+        if stored is None:
+            raise _Bad("the scenario's Z is computed (auto/lqr) but the file stores no Z")
+        ok = bool(np.all(b > TOL))
+        norms = np.linalg.norm(H, axis=1)
+        Hn, bn = H / norms[:, None], b / norms
+        V = _vertices_from_h(Hn, bn)
+        bounded = bool(np.all(np.isfinite(V))) and V.shape[0] >= n + 1
+        add("Z", ok and bounded, f"computed tube shape ({spec if isinstance(spec, str) else 'lqr'}): "
+            f"{H.shape[0]} facets, {V.shape[0]} vertices, origin inside" if ok and bounded
+            else "stored Z does not contain the origin in its interior or is not a bounded polytope")
+        return _Poly(Hn, bn, V)
+    Z = _poly(spec, n)
+    if stored is not None:
+        norms = np.linalg.norm(H, axis=1)
+        same = H.shape == Z.H.shape and np.allclose(H / norms[:, None], Z.H, atol=1e-9) and np.allclose(
+            b / norms, Z.b, atol=1e-9)
+        # Row order may differ: compare as sets of (normal, offset).
+        if not same:
+            rows = np.hstack([H / norms[:, None], (b / norms)[:, None]])
+            ref = np.hstack([Z.H, Z.b[:, None]])
+            same = rows.shape == ref.shape and all(np.min(np.abs(ref - r).max(axis=1)) < 1e-9 for r in rows)
+        add("Z", same, "stored Z is the scenario's" if same else "stored Z differs from the scenario's Z")
+    return Z
+
+
 def _edges(P: _Poly) -> np.ndarray:
     """Unit edge directions of a polytope: vertex pairs sharing n-1 independent active facets."""
     n = P.V.shape[1]
@@ -282,7 +324,7 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
 
     U = _poly(raw["sets"]["U"], m)
     W = _poly(raw["sets"]["W"], n)
-    Z = _poly(raw["sets"]["Z"], n)
+    Z = _tube_shape(raw["sets"]["Z"], d.get("Z"), n, add)
     Hz = Z.H / Z.b[:, None]
     hW = W.support(Hz)
     outer = _poly(raw["workspace"]["outer"], n)
@@ -314,6 +356,20 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
     add("structure", not problems, "; ".join(problems) or
         f"{len(names)} states, {len(wanted)} pairs, {len(names)} self-loops, |Z vertices| = {Zv.shape[0]}")
 
+    # Stay sets: the region, or an inner set center + eps Z; transitions into a region end in its stay set.
+    stays: dict[str, _Poly] = {}
+    for name in names:
+        s = loops.get(name)
+        if s is not None and s.get("exists") and s.get("center") is not None:
+            c = np.asarray(s["center"], dtype=float).reshape(n)
+            e = float(s["eps"])
+            if not (np.all(np.isfinite(c)) and np.isfinite(e) and e > 0):
+                raise _Bad(f"self-loop {name}: center/eps are not finite with eps > 0")
+            stays[name] = _Poly(Hz / np.linalg.norm(Hz, axis=1)[:, None],
+                                (e + Hz @ c) / np.linalg.norm(Hz, axis=1), c + e * Z.V)
+        else:
+            stays[name] = regions[name]
+
     # Separating axes per blocking polytope are computed once.
     axes = {("O", k): _axes(Z, P) for k, P in obstacles.items()}
     axes.update({("R", k): _axes(Z, P) for k, P in regions.items()})
@@ -324,7 +380,8 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
         if not t["exists"]:
             add(f"{label}", bool(t.get("reason")), f"missing transition, reason: {t.get('reason')!r}")
             continue
-        _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add)
+        _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add,
+                          stays[dst])
 
     # --- self-loops
     for name in names:
@@ -338,20 +395,27 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
         R = regions[name]
         V = np.asarray(s["vertices"], dtype=float).reshape(-1, n)
         Uv = np.asarray(s["vertex_inputs"], dtype=float).reshape(-1, m)
-        same = V.shape[0] == R.V.shape[0] and all(np.min(np.abs(V - v).max(axis=1)) < 1e-9 for v in R.V)
+        S = stays[name]
+        if S is not R:  # an inner stay set center + eps Z: inside the region
+            worst_in = float((R.b[None, :] - S.V @ R.H.T).min())
+            add(f"{label} inside", worst_in >= -TOL,
+                f"stay set center + eps Z (eps = {float(s['eps']):.4g}) inside {name} (worst slack {worst_in:.3g})")
+        same = V.shape[0] == S.V.shape[0] and all(np.min(np.abs(V - v).max(axis=1)) < 1e-9 for v in S.V)
         in_u = Uv.shape[0] == V.shape[0] and bool(np.all(Uv @ U.H.T <= U.b + TOL))
+        what = f"{name}" if S is R else "its stay set"
         add(f"{label} vertex_inputs_in_U", same and in_u,
-            f"{V.shape[0]} vertices of {name}, inputs in U" if same and in_u
-            else ("stored vertices are not the vertices of the region" if not same else "a vertex input is outside U"))
+            f"{V.shape[0]} vertices of {what}, inputs in U" if same and in_u
+            else (f"stored vertices are not the vertices of {what}" if not same else "a vertex input is outside U"))
         if same and Uv.shape[0] == V.shape[0]:
             nxt = V @ A.T + Uv @ B.T
-            slack = (R.b - W.support(R.H))[None, :] - nxt @ R.H.T
+            slack = (S.b - W.support(S.H))[None, :] - nxt @ S.H.T
             worst = float(slack.min())
             add(f"{label} invariance", worst >= -TOL,
-                f"A v + B u_v in {name} - W for every vertex (worst slack {worst:.3g})")
+                f"A v + B u_v in {what} - W for every vertex (worst slack {worst:.3g})")
 
 
-def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add) -> None:
+def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add,
+                      terminal: _Poly) -> None:
     n, m = B.shape
     samples = t["samples"]
     L = int(t["L"])
@@ -408,9 +472,10 @@ def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, region
                 bad.append(f"tube {int(np.argmin(gap))} meets {key}")
         add(f"{tag} clear", not bad, "; ".join(bad) or
             f"all {L + 1} tubes clear of {len(obstacles)} obstacles and {len(others)} other regions")
-        # Terminal tube inside R_j.
-        worst_t = float((Rj.b[None, :] - X[-1] @ Rj.H.T).min())
-        add(f"{tag} terminal", worst_t >= -TOL, f"last tube inside {dst} (worst slack {worst_t:.3g})")
+        # Terminal tube inside R_j, or inside its inner stay set when it has one (then also inside R_j).
+        worst_t = float((terminal.b[None, :] - X[-1] @ terminal.H.T).min())
+        where = dst if terminal is Rj else f"the stay set of {dst}"
+        add(f"{tag} terminal", worst_t >= -TOL, f"last tube inside {where} (worst slack {worst_t:.3g})")
         # (D.2).
         if L >= 2:
             gap_j = _separation(c[1:L], eps[1:L], Z, Rj, axes[("R", dst)])

@@ -1,38 +1,60 @@
 """The saved abstraction: the finite transition system with everything the controller needs.
 
-File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/1"``)::
+File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/2"``)::
 
     {
-      "format": "ncs_ltl.abstraction/1",
+      "format": "ncs_ltl.abstraction/2",
       "scenario_digest": "<sha256 of the scenario mapping>",
       "scenario": {...the scenario mapping, as validated...},
       "model": {"A": [[...]], "B": [[...]]},          # discrete model used
-      "Z_vertices": [[...], ...],                      # z_1..z_p (tube vertex order)
+      "Z": {"H": [[...]] (q, n), "b": [...] (q,)},     # the tube shape Z = {z : H z <= b} used
+      "Z_vertices": [[...], ...] (p, n),               # z_1..z_p (tube vertex order)
       "states": ["R1", ...], "labels": {"R1": "p1", ...}, "init": "R2",
       "transitions": [ {
           "source": "R1", "target": "R2", "exists": true, "reason": null,
           "L": 57,                                     # 0 (and no samples) when missing
           "checks": {"D1": true, "D2": true, "eps0_needed": 0.5, "lp_status": "optimal",
-                     "samples": 1, "cover": "single tube", "route_clearance": 0.34, ...},
+                     "samples": 1, "cover": "single tube", "route_clearance": 0.34,
+                     "terminal": "R2" or "stay set of R2", ...},
           "samples": [ {                               # Remark 2: initial tubes cover R_i
               "centers": [[...]] (L+1, n), "eps": [...] (L+1,),
               "vertex_inputs": [[[...]]] (L, p, m), "nominal_inputs": [[...]] (L, m),
               "route": [[...]] (r, n), "margins": [...] (L,) } ] }, ... ],
       "self_loops": [ {"region": "R1", "exists": true, "reason": null,
+                       "center": null or [...] (n,), "eps": null or float,
                        "vertices": [[...]] (q, n), "vertex_inputs": [[...]] (q, m)} ],
       "seed": 0, "package_version": "0.1.0"
     }
 
 Tube ``l`` of a sample is ``X_l = {x : Hz (x - centers[l]) <= eps[l]}`` with
-``Z = {z : Hz z <= 1}``; its vertex ``s`` is ``centers[l] + eps[l] * Z_vertices[s]``
-and ``vertex_inputs[l, s]`` is the input ``u*_{s,l}`` of Problem 1 at that vertex.
-All samples of one transition share the same ``L``. A missing transition has
-``exists`` false and ``reason`` one of ``"no route"``, ``"LP infeasible"``,
-``"D.1 fails"``, ``"D.2 fails"``; a missing self-loop has ``exists`` false and
-its reason. Floats are written with
-``repr`` precision, so a save/load round trip is exact. Timings are not stored
-(they live on the in-memory objects only), so that the same scenario and seed
-give the same file byte for byte.
+``Z = {z : Hz z <= 1}`` (``Hz = Z.H / Z.b`` row by row); its vertex ``s`` is
+``centers[l] + eps[l] * Z_vertices[s]`` and ``vertex_inputs[l, s]`` is the input
+``u*_{s,l}`` of Problem 1 at that vertex. All samples of one transition share the
+same ``L``.
+
+A self-loop is the stay set ``S`` of its region with the vertex inputs that keep
+it robustly invariant (``A v + B u_v in S - W`` for every vertex ``v``):
+
+- ``center`` and ``eps`` null: ``S`` is the region itself (the paper's
+  self-loop, IMPLEMENTATION-NOTES section 4); ``vertices`` are the region's.
+- ``center`` (shape (n,)) and ``eps`` (float > 0) given: ``S = center + eps Z``
+  is an *inner stay set*, a subset of the region (section 9), used when the
+  region itself is not robustly invariant; ``vertices[s] = center + eps *
+  Z_vertices[s]`` (the same order as ``Z_vertices``). Every existing transition
+  into that region then ends inside ``S`` (its terminal set is ``S``, not the
+  region, and ``checks["terminal"]`` says so), so a stay can follow any arrival.
+
+A missing transition has ``exists`` false and ``reason`` one of ``"no path"``
+(no route with clearance in the free space), ``"no feasible nominal (<the bound
+it breaks>)"``, ``"LP infeasible"``, ``"D.1 fails"``, ``"D.2 fails"``; a missing
+self-loop has ``exists`` false and its reason. Floats are written with ``repr``
+precision, so a save/load round trip is exact. Timings are not stored (they
+live on the in-memory objects only), so that the same scenario and seed give the
+same file byte for byte, whatever the number of workers.
+
+Format history: ``/1`` had no ``"Z"`` entry and no ``center``/``eps`` in
+self-loops (every stay set was its region); such files still load (the shape is
+then rebuilt from the scenario).
 """
 
 from __future__ import annotations
@@ -49,7 +71,9 @@ from ..config import Scenario
 from ..errors import AbstractionError
 from ..transition_system import TransitionSystem
 
-FORMAT = "ncs_ltl.abstraction/1"
+FORMAT = "ncs_ltl.abstraction/2"
+#: Older formats that still load.
+FORMATS = (FORMAT, "ncs_ltl.abstraction/1")
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,13 +124,30 @@ class Transition:
 
 @dataclass(frozen=True, eq=False)
 class SelfLoop:
-    """Robust invariance of a region (IMPLEMENTATION-NOTES section 4)."""
+    """Robust invariance of a region or of an inner stay set (IMPLEMENTATION-NOTES sections 4 and 9).
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (q, n)
+        Vertices of the stay set ``S``.
+    vertex_inputs : ndarray, shape (q, m)
+    center : ndarray, shape (n,), or None
+        With ``eps``: ``S = center + eps Z`` inside the region; None: ``S`` is the region.
+    eps : float or None
+    """
 
     region: str
     exists: bool
     reason: str | None
     vertices: np.ndarray  # (q, n)
     vertex_inputs: np.ndarray  # (q, m)
+    center: np.ndarray | None = None
+    eps: float | None = None
+
+    @property
+    def inner(self) -> bool:
+        """Whether the stay set is an inner set ``center + eps Z`` rather than the region."""
+        return self.center is not None
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,6 +166,8 @@ class Abstraction:
     self_loops: dict[str, SelfLoop]
     seed: int = 0
     build_time_s: float = 0.0
+    Z_H: np.ndarray | None = None  # (q, n); None for a format-1 file (then the scenario's Z)
+    Z_b: np.ndarray | None = None  # (q,)
 
     def transition_system(self) -> TransitionSystem:
         """The symbolic part (states, labels, initial state, existing edges)."""
@@ -139,6 +182,22 @@ class Abstraction:
                 f"abstraction was built for scenario {self.scenario_digest[:12]}, "
                 f"not for {scenario.name!r} ({scenario.digest[:12]}): rebuild it with 'ncs-ltl abstract'"
             )
+        same_z = _same_rows(scenario.Z.vertices, self.Z_vertices)
+        if self.Z_H is not None and self.Z_b is not None:
+            same_z = same_z and _same_rows(np.column_stack([scenario.Z.H, scenario.Z.b]),
+                                           np.column_stack([self.Z_H, self.Z_b]))
+        if not same_z:
+            raise AbstractionError("the tube shape Z computed from the scenario differs from the one stored in the "
+                                   "abstraction (another numerical library?): rebuild it with 'ncs-ltl abstract'")
+
+
+def _same_rows(P: np.ndarray, Q: np.ndarray, tol: float = 1e-9) -> bool:
+    """The same set of rows, in any order (to ``tol``)."""
+    P, Q = np.atleast_2d(np.asarray(P, dtype=float)), np.atleast_2d(np.asarray(Q, dtype=float))
+    if P.shape != Q.shape:
+        return False
+    return all(np.min(np.abs(Q - r).max(axis=1)) <= tol for r in P) and all(
+        np.min(np.abs(P - r).max(axis=1)) <= tol for r in Q)
 
 
 # ---------------------------------------------------------------- save / load
@@ -153,6 +212,7 @@ def to_json_dict(ab: Abstraction) -> dict:
         "scenario_digest": ab.scenario_digest,
         "scenario": ab.scenario_raw,
         "model": {"A": _arr(ab.A), "B": _arr(ab.B)},
+        "Z": None if ab.Z_H is None else {"H": _arr(ab.Z_H), "b": _arr(ab.Z_b)},
         "Z_vertices": _arr(ab.Z_vertices),
         "states": list(ab.states),
         "labels": dict(ab.labels),
@@ -174,6 +234,7 @@ def to_json_dict(ab: Abstraction) -> dict:
         ],
         "self_loops": [
             {"region": s.region, "exists": s.exists, "reason": s.reason,
+             "center": None if s.center is None else _arr(s.center), "eps": None if s.eps is None else float(s.eps),
              "vertices": _arr(s.vertices), "vertex_inputs": _arr(s.vertex_inputs)}
             for s in ab.self_loops.values()
         ],
@@ -210,7 +271,7 @@ def load_abstraction(path: str | Path, scenario: Scenario | None = None) -> Abst
 
 
 def from_json_dict(d: Any) -> Abstraction:
-    if not isinstance(d, dict) or d.get("format") != FORMAT:
+    if not isinstance(d, dict) or d.get("format") not in FORMATS:
         raise AbstractionError(f"not an abstraction file (format is not {FORMAT!r})")
     try:
         f = lambda x: np.asarray(x, dtype=float)  # noqa: E731
@@ -225,15 +286,19 @@ def from_json_dict(d: Any) -> Abstraction:
                 t["source"], t["target"], bool(t["exists"]), t["reason"], int(t["L"]), samples,
                 dict(t["checks"]), float(t.get("time_s", 0.0)))
         loops = {
-            s["region"]: SelfLoop(s["region"], bool(s["exists"]), s["reason"], f(s["vertices"]), f(s["vertex_inputs"]))
+            s["region"]: SelfLoop(s["region"], bool(s["exists"]), s["reason"], f(s["vertices"]), f(s["vertex_inputs"]),
+                                  None if s.get("center") is None else f(s["center"]),
+                                  None if s.get("eps") is None else float(s["eps"]))
             for s in d["self_loops"]
         }
+        z = d.get("Z")
         return Abstraction(
             scenario_digest=str(d["scenario_digest"]), scenario_raw=dict(d["scenario"]),
             A=f(d["model"]["A"]), B=f(d["model"]["B"]), Z_vertices=f(d["Z_vertices"]),
             states=tuple(d["states"]), labels=dict(d["labels"]), init=str(d["init"]),
             transitions=transitions, self_loops=loops, seed=int(d.get("seed", 0)),
             build_time_s=float(d.get("build_time_s", 0.0)),
+            Z_H=None if z is None else f(z["H"]), Z_b=None if z is None else f(z["b"]),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise AbstractionError(f"abstraction file is incomplete or malformed ({type(exc).__name__}: {exc})") from None

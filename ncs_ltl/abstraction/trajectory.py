@@ -13,27 +13,30 @@ Two adapters live here, one per outside library:
   smooth time-parametrisation of the route and staying in a corridor around it.
 
 Determinism. OMPL's random seed can be set only once per process and a
-time-bounded planner is not reproducible. All routes of one build are therefore
-planned in a forked child process (``multiprocessing`` context ``"fork"``) that
-imports OMPL, sets the seed first, uses planners with an iteration budget (RRT*
-runs rounds of ``planner_iterations`` iterations until it has a solution; RRT
-and RRTConnect stop at their first exact solution; all give up after 20 times
-``planner_iterations``), checks motions exactly (a
-segment-versus-polytope test instead of sampling), simplifies each path with
-``PathSimplifier.simplifyMax``, sends the waypoints back and leaves through
-``os._exit`` (what ``multiprocessing`` does after a forked target returns). The
-parent never imports OMPL, two builds in one process give the same routes, and
-the nanobind reference-leak report (printed at interpreter teardown of a process
-that imported OMPL) never runs.
+time-bounded planner is not reproducible. Every route (each clearance level of
+each pair) is therefore planned in its own child process forked from a clean
+zygote, seeded from the scenario's seed and the pair alone
+(:mod:`~ncs_ltl.abstraction.planner`), with planners bounded by iterations
+(:data:`ATTEMPTS`; the straight segment when it is clear needs no planner), exact motion checks (a segment-versus-polytope test instead
+of sampling) and ``PathSimplifier.simplifyMax``. So a route never depends on
+which other routes the same process planned, and the file is the same for any
+number of workers.
+
+Routes in clutter. The clearance levels of a pair are tried in turn (80 % of the
+grid's bottleneck less half a cell, half of it, then 0); at each level OMPL is tried
+(the scenario's planner, then RRT-Connect with a larger budget) and, when it finds
+nothing, a shortest path on the clearance grid (:func:`grid_route`), which finds
+a passage whenever the grid resolves one. Sampling planners miss a narrow gap
+within any fixed budget with positive probability; the grid search does not, and
+it costs one Dijkstra on a sparse graph of at most 20,000 cells.
 """
 
 from __future__ import annotations
 
 import math
-import multiprocessing
 import time
 from dataclasses import dataclass
-from typing import Iterator, Sequence
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,7 +44,6 @@ from scipy import ndimage, sparse
 
 from ..config import AbstractionSettings
 from ..dynamics import LTIModel
-from ..errors import SolverError
 from ..geometry import Polytope, distance_to_blocking, gauge_matrix, inner_distance
 
 FloatArray = NDArray[np.float64]
@@ -129,6 +131,14 @@ class ClearanceGrid:
         # One grid cell in Z-gauge units: the grid's estimate may be off by about this much.
         self.cell_gauge = float(np.max(np.abs(gauge_matrix(Z)) @ self.step))
 
+    def clearance_for(self, keep: Sequence[int]) -> FloatArray:
+        """Grid clearance in ``X_ij`` (every region blocks except those in ``keep``)."""
+        clear = self.base
+        for k, R in enumerate(self.regions):
+            if k not in keep:
+                clear = np.minimum(clear, R)
+        return clear
+
     def _index(self, x: FloatArray) -> tuple[int, ...]:
         return tuple(np.clip(np.rint((x - self.lo) / self.step).astype(int), 0, self.per_axis - 1))
 
@@ -139,10 +149,7 @@ class ClearanceGrid:
         ``j``). Bisection on ``c`` with :func:`scipy.ndimage.label`; 0 when the
         two are not joined at any positive clearance.
         """
-        clear = self.base
-        for k, R in enumerate(self.regions):
-            if k not in keep:
-                clear = np.minimum(clear, R)
+        clear = self.clearance_for(keep)
         i_s, i_g = self._index(start), self._index(goal)
         top = float(min(clear[i_s], clear[i_g]))
         if top <= 0:
@@ -202,65 +209,16 @@ class Route:
     iterations : int
         Planner iterations used in the successful attempt (all attempts when failed).
     time_s : float
-        Planning time in the child process.
+        Planning time (child processes and grid search).
+    planner : str
+        ``"ompl"`` or ``"grid"`` (:func:`grid_route`); empty when there is no route.
     """
 
     waypoints: FloatArray | None
     clearance: float
     iterations: int
     time_s: float = 0.0
-
-
-def plan_routes(jobs: Sequence[RouteJob], settings: AbstractionSettings) -> Iterator[Route]:
-    """Plan every route in one forked child process (see the module docstring).
-
-    Routes are yielded in the order of ``jobs`` as soon as the child has each
-    one, so that the caller's LPs for one pair run while the next is planned.
-    """
-    if not jobs:
-        return
-    ctx = multiprocessing.get_context("fork")
-    recv, send = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_planner_child, args=(send, list(jobs), settings), daemon=True)
-    proc.start()
-    send.close()
-    # A wall-clock guard only: attempts are bounded by iterations, so time never changes a route.
-    guard = 30.0 + 10.0 * settings.planner_time * len(jobs)
-    try:
-        for _ in jobs:
-            try:
-                if not recv.poll(guard):
-                    raise SolverError(f"route planner (OMPL) did not answer within {guard:.0f} s")
-                status, payload = recv.recv()
-            except (EOFError, OSError):
-                raise SolverError("route planner (OMPL) process died") from None
-            if status != "ok":
-                raise SolverError(f"route planner (OMPL) failed: {payload}")
-            w, c, it, t = payload
-            yield Route(None if w is None else np.asarray(w, dtype=float), c, it, t)
-    finally:
-        recv.close()
-        proc.join(timeout=5.0)
-        if proc.is_alive():
-            proc.kill()
-            proc.join()
-
-
-def _planner_child(conn, jobs: list[RouteJob], settings: AbstractionSettings) -> None:  # pragma: no cover - child
-    try:
-        from ompl import base as ob
-        from ompl import geometric as og
-        from ompl import util as ou
-
-        ou.RNG.setSeed(int(settings.seed) + 1)  # before any sampling; OMPL rejects seed 0
-        ou.setLogLevel(ou.LOG_NONE)
-        for job in jobs:
-            t0 = time.perf_counter()
-            conn.send(("ok", _plan_one(ob, og, job, settings) + (time.perf_counter() - t0,)))
-    except BaseException as exc:  # noqa: BLE001 - everything is reported to the parent as one line
-        conn.send(("error", f"{type(exc).__name__}: {exc}"))
-    finally:
-        conn.close()
+    planner: str = ""
 
 
 def segment_clear(a: FloatArray, b: FloatArray, H: FloatArray, bvec: FloatArray, starts: FloatArray,
@@ -286,11 +244,37 @@ def segment_clear(a: FloatArray, b: FloatArray, H: FloatArray, bvec: FloatArray,
     return bool(np.all(t_hi - t_lo <= tol))
 
 
-def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: no cover - child
+#: OMPL attempts per clearance level: (planner, iteration budget in units of planner_iterations).
+#: The scenario's planner first; then RRT-Connect with a budget four times larger.
+ATTEMPTS = ((None, 20), ("rrtconnect", 80))
+
+
+def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int):  # pragma: no cover - planner child
+    """One clearance level of ``job`` with OMPL: ``(waypoints or None, clearance, iterations)``.
+
+    The scenario's planner with its budget first (RRT* in rounds of
+    ``planner_iterations`` until it has a path, at most 20 rounds; RRT and
+    RRT-Connect until their first exact solution, at most 20 times
+    ``planner_iterations``), then RRT-Connect with four times that budget.
+    """
     n = job.start.size
     total_iterations = 0
-    budget = 20 * settings.planner_iterations
-    for c, (H, b, starts, Ho, bo) in zip(job.clearances, job.sets):
+    c = job.clearances[level]
+    H, b, starts, Ho, bo = job.sets[level]
+    tol = 1e-9
+
+    def valid_point(x: FloatArray) -> bool:
+        if np.any(Ho @ x > bo + tol):
+            return False
+        if starts.size == 0:
+            return True
+        # Inside a grown blocking set when every row of that set is strictly negative.
+        return bool(np.all(np.maximum.reduceat(H @ x - b, starts) >= -tol))
+
+    if not (valid_point(job.start) and valid_point(job.goal)):
+        return None, float(c), 0
+    for name, rounds in ATTEMPTS:
+        name = name or settings.planner
         space = ob.RealVectorStateSpace(n)
         bounds = ob.RealVectorBounds(n)
         for i in range(n):
@@ -298,23 +282,14 @@ def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: 
             bounds.setHigh(i, float(job.hi[i]))
         space.setBounds(bounds)
         si = ob.SpaceInformation(space)
-        tol = 1e-9
 
         def point(state) -> FloatArray:
             return np.fromiter((state[i] for i in range(n)), dtype=float, count=n)
 
-        def valid_point(x: FloatArray, H=H, b=b, starts=starts, Ho=Ho, bo=bo) -> bool:
-            if np.any(Ho @ x > bo + tol):
-                return False
-            if starts.size == 0:
-                return True
-            # Inside a grown blocking set when every row of that set is strictly negative.
-            return bool(np.all(np.maximum.reduceat(H @ x - b, starts) >= -tol))
-
         class Motion(ob.MotionValidator):
             # Exact segment test instead of OMPL's sampling along the segment: one numpy
             # call per motion, and no corner of an inflated obstacle is ever cut.
-            def checkMotion(self, s1, s2, H=H, b=b, starts=starts) -> bool:
+            def checkMotion(self, s1, s2) -> bool:
                 x1, x2 = point(s1), point(s2)
                 return valid_point(x2) and segment_clear(x1, x2, H, b, starts)
 
@@ -322,22 +297,21 @@ def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: 
         motion = Motion(si)
         si.setMotionValidator(motion)
         si.setup()
-        if not (valid_point(job.start) and valid_point(job.goal)):
-            continue
         s, g = space.allocState(), space.allocState()
         for i in range(n):
             s[i] = float(job.start[i])
             g[i] = float(job.goal[i])
         pdef = ob.ProblemDefinition(si)
         pdef.setStartAndGoalStates(s, g)
-        planner = {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}[settings.planner](si)
+        planner = {"rrtconnect": og.RRTConnect, "rrt": og.RRT, "rrtstar": og.RRTstar}[name](si)
         planner.setProblemDefinition(pdef)
         planner.setup()
         count = [0]
-        anytime = settings.planner == "rrtstar"
+        anytime = name == "rrtstar"
+        budget = rounds * settings.planner_iterations
         limit = [settings.planner_iterations if anytime else budget]
 
-        def stop(count=count, pdef=pdef, limit=limit) -> bool:
+        def stop(count=count, pdef=pdef, limit=limit, anytime=anytime) -> bool:
             count[0] += 1
             return count[0] > limit[0] or (not anytime and pdef.hasExactSolution())
 
@@ -354,19 +328,114 @@ def _plan_one(ob, og, job: RouteJob, settings: AbstractionSettings):  # pragma: 
         og.PathSimplifier(si).simplifyMax(path)
         W = np.array([point(path.getState(k)) for k in range(path.getStateCount())])
         W[0], W[-1] = job.start, job.goal
-        return W.tolist(), float(c), int(count[0])
-    return None, 0.0, int(total_iterations)
+        return W.tolist(), float(c), int(total_iterations)
+    return None, float(c), int(total_iterations)
+
+
+def grid_route(job: RouteJob, level: int, grid: "ClearanceGrid", keep: Sequence[int]) -> FloatArray | None:
+    """A route at clearance level ``level`` by a shortest path on the clearance grid, or ``None``.
+
+    The fallback when OMPL finds nothing (a narrow passage that random sampling
+    misses within its budget). Cells whose grid clearance (a lower bound) is at
+    least the level plus half a grid cell are joined to their neighbours (8 in the
+    plane, the 2n faces otherwise) with Euclidean edge lengths; Dijkstra
+    (``scipy.sparse.csgraph``) from the cell nearest the start to the cell nearest
+    the goal; the cell path is shortened greedily (from each kept point, the
+    farthest later point whose segment is clear) and every segment of the result
+    is checked exactly (:func:`segment_clear` against the inflated sets, and the
+    shrunk outer polytope), so the route is valid whatever the grid's accuracy.
+    Complete up to the grid's resolution: a passage at least two cells wider than
+    the tubes it must carry is found.
+    """
+    from scipy.sparse import csgraph
+
+    c = job.clearances[level]
+    H, b, starts, Ho, bo = job.sets[level]
+    clear = grid.clearance_for(keep)
+    ok = clear >= c + 0.5 * grid.cell_gauge
+    flat = ok.reshape(-1)
+    shape = ok.shape
+    n = len(shape)
+    idx = np.flatnonzero(flat)
+    if idx.size == 0:
+        return None
+    coords = np.stack(np.unravel_index(idx, shape), axis=1)
+    pos = grid.lo + coords * grid.step
+    # Nearest usable cells to start and goal whose connecting segment is exactly clear.
+    def anchor(x: FloatArray) -> int | None:
+        order = np.argsort(np.linalg.norm(pos - x, axis=1), kind="stable")[:64]
+        for k in order:
+            if _segment_ok(x, pos[k], H, b, starts, Ho, bo):
+                return int(k)
+        return None
+
+    a_s, a_g = anchor(job.start), anchor(job.goal)
+    if a_s is None or a_g is None:
+        return None
+    lookup = np.full(flat.size, -1, dtype=np.int64)
+    lookup[idx] = np.arange(idx.size)
+    if n == 2:
+        offsets = [np.array(o) for o in ((0, 1), (1, 0), (1, 1), (1, -1))]
+    else:
+        offsets = [np.eye(n, dtype=int)[d] for d in range(n)]
+    rows, cols, w = [], [], []
+    for o in offsets:
+        nb = coords + o
+        inside = np.all((nb >= 0) & (nb < np.array(shape)), axis=1)
+        lin = np.ravel_multi_index(nb[inside].T, shape)
+        tgt = lookup[lin]
+        good = tgt >= 0
+        src = np.flatnonzero(inside)[good]
+        rows.append(src)
+        cols.append(tgt[good])
+        w.append(np.full(src.size, float(np.linalg.norm(o * grid.step))))
+    G = sparse.csr_matrix((np.concatenate(w), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(idx.size, idx.size))
+    dist, pred = csgraph.dijkstra(G, directed=False, indices=a_s, return_predecessors=True)
+    if not np.isfinite(dist[a_g]):
+        return None
+    chain = [a_g]
+    while chain[-1] != a_s:
+        chain.append(int(pred[chain[-1]]))
+    pts = np.vstack([job.start, pos[chain[::-1]], job.goal])
+    # Greedy shortcut with exact segment checks.
+    out = [pts[0]]
+    k = 0
+    while k < len(pts) - 1:
+        nxt = k + 1
+        for t in range(len(pts) - 1, k + 1, -1):
+            if _segment_ok(pts[k], pts[t], H, b, starts, Ho, bo):
+                nxt = t
+                break
+        if not _segment_ok(pts[k], pts[nxt], H, b, starts, Ho, bo):
+            return None
+        out.append(pts[nxt])
+        k = nxt
+    return np.array(out)
+
+
+def straight_clear(job: RouteJob, level: int) -> bool:
+    """Whether the straight segment from start to goal keeps the clearance of ``level`` (exact test)."""
+    return _segment_ok(job.start, job.goal, *job.sets[level])
+
+
+def _segment_ok(a: FloatArray, b_: FloatArray, H, b, starts, Ho, bo, tol: float = 1e-9) -> bool:
+    # The shrunk outer polytope is convex: both ends inside means the segment is.
+    if np.any(Ho @ a > bo + tol) or np.any(Ho @ b_ > bo + tol):
+        return False
+    return segment_clear(a, b_, H, b, starts)
 
 
 def route_job(free: FreeSpace, start: FloatArray, goal: FloatArray, bottleneck: float, cell_gauge: float) -> RouteJob:
     """The route query from ``start`` to ``goal`` in ``free``, with its ladder of clearance levels.
 
-    The first level is 80 % of the grid's bottleneck clearance less one grid
-    cell; then half of it; then no clearance at all.
+    The first level is 80 % of the grid's bottleneck clearance less half a grid
+    cell (the grid's estimate may be off by that much); then half of it; then no
+    clearance at all.
     """
     V = free.outer.vertices
     lo, hi = V.min(axis=0), V.max(axis=0)
-    first = max(0.8 * (bottleneck - cell_gauge), 0.0)
+    first = max(0.8 * (bottleneck - 0.5 * cell_gauge), 0.0)
     ladder = [c for c in (first, 0.5 * first) if c > 0] + [0.0]
     levels = tuple(dict.fromkeys(round(c, 12) for c in ladder))
     return RouteJob(start, goal, lo, hi, levels, tuple(free.inflated(c) for c in levels))
@@ -458,6 +527,7 @@ def nominal_trajectory(
     L: int,
     speed_fraction: float,
     corridor: float = 0.5,
+    separating: bool = False,
 ) -> Nominal | None:
     r"""Feasible nominal trajectory along ``route`` by one QP on OSQP, or ``None`` if infeasible.
 
@@ -473,6 +543,16 @@ def nominal_trajectory(
     ``theta = corridor``: every ``x_k`` stays within a fraction of its reference
     point's clearance, so ``x_k`` is in ``X_ij`` with clearance at least
     ``(1 - theta) eps_bar(r_k)``.
+
+    With ``separating=True`` the corridor is replaced by one half-space per
+    blocking set and step, which keeps ``x_k`` at least ``(1 - theta)`` of
+    ``r_k``'s own distance to that set on the far side of a separating
+    hyperplane (:func:`separating_rows`): the same clearance guarantee, a larger
+    feasible set. A second-order system needs it: its route holds the velocity
+    at 0 while the nominal must move, and the Z-gauge ball around ``r_k``
+    bounds the velocity, whereas a half-space separating the position from an
+    obstacle (which spans every velocity) does not. The builder tries it when
+    the plain corridor is infeasible.
     """
     import osqp
 
@@ -507,6 +587,11 @@ def nominal_trajectory(
     sel = sparse.csr_matrix((np.ones(inner.size), (np.arange(inner.size), inner)), shape=(inner.size, L + 1))
     A_c = sparse.hstack([sparse.kron(sel, sparse.csr_matrix(Hz)), sparse.csr_matrix((inner.size * Hz.shape[0], nu))])
     c_hi = (ref[inner] @ Hz.T + corridor * clear[inner, None]).reshape(-1)
+    if corridor == np.inf:  # the diagnosis of nominal_failure: no corridor at all
+        A_c, c_hi = sparse.csr_matrix((0, N)), np.zeros(0)
+    elif separating:
+        rows, c_hi = separating_rows(free, ref, inner, 1.0 - corridor)
+        A_c = sparse.hstack([rows, sparse.csr_matrix((rows.shape[0], nu))])
 
     Acon = sparse.vstack([A_dyn, E0, EL, A_u, A_c], format="csc")
     lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
@@ -529,3 +614,74 @@ def nominal_trajectory(
     for k in range(L):  # the recursion is inherently sequential
         x[k + 1] = A @ x[k] + B @ u[k]
     return Nominal(centers=x, inputs=u, reference=ref)
+
+
+def separating_rows(free: FreeSpace, ref: FloatArray, steps: NDArray[np.int64], keep: float
+                    ) -> tuple[sparse.csr_matrix, FloatArray]:
+    """Half-spaces ``a . x_k <= beta`` that keep each ``x_k`` (``k`` in ``steps``) clear of each blocking set.
+
+    For a blocking polytope ``P`` at distance ``d`` (Z-gauge) from ``r_k``, the
+    separating axis achieving ``d`` (a facet normal of ``P``, or of ``Z``;
+    :func:`~ncs_ltl.geometry.distance_to_blocking`) gives the half-space on whose
+    far side ``x_k + keep * d * Z`` stays; for the outer polytope, each facet keeps
+    ``x_k + keep * d_out * Z`` inside. Returns the rows over the stacked states
+    ``x_0 .. x_L`` and their right-hand sides.
+    """
+    Z = free.Z
+    Hz = gauge_matrix(Z)
+    n = ref.shape[1]
+    R = ref[steps]
+    r_idx, c_idx, vals, rhs = [], [], [], []
+    row = 0
+
+    def add(k_steps: NDArray[np.int64], A_rows: FloatArray, b_rows: FloatArray) -> None:
+        nonlocal row
+        cnt = k_steps.size
+        r_idx.append(np.repeat(np.arange(row, row + cnt), n))
+        c_idx.append((k_steps[:, None] * n + np.arange(n)[None, :]).reshape(-1))
+        vals.append(A_rows.reshape(-1))
+        rhs.append(b_rows)
+        row += cnt
+
+    for P in free.blocking:
+        from_p = (R @ P.H.T - P.b[None, :]) / Z.support(-P.H)[None, :]  # (K, kp)
+        from_z = -(R @ Hz.T) - P.support(-Hz)[None, :]  # (K, q)
+        ip, iz = from_p.argmax(axis=1), from_z.argmax(axis=1)
+        dp, dz = from_p.max(axis=1), from_z.max(axis=1)
+        use_p = dp >= dz
+        d = np.maximum(np.maximum(dp, dz), 0.0)
+        k1 = steps[use_p]
+        # -H_i x <= -b_i - keep d h_Z(-H_i)
+        a1 = -P.H[ip[use_p]]
+        b1 = -P.b[ip[use_p]] - keep * d[use_p] * Z.support(-P.H)[ip[use_p]]
+        add(k1, a1, b1)
+        k2 = steps[~use_p]
+        # Hz_k x <= -h_P(-Hz_k) - keep d
+        a2 = Hz[iz[~use_p]]
+        b2 = -P.support(-Hz)[iz[~use_p]] - keep * d[~use_p]
+        add(k2, a2, b2)
+    Ho, bo = free.outer.H, free.outer.b
+    hz_o = Z.support(Ho)
+    d_out = np.maximum(inner_distance(R, Z, free.outer), 0.0)
+    for f in range(Ho.shape[0]):
+        add(steps, np.broadcast_to(Ho[f], (steps.size, n)), bo[f] - keep * d_out * hz_o[f])
+    L1 = ref.shape[0]
+    M = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(r_idx), np.concatenate(c_idx))),
+                          shape=(row, L1 * n))
+    return M, np.concatenate(rhs)
+
+
+def nominal_failure(model: LTIModel, U: Polytope, free: FreeSpace, route: FloatArray, start: FloatArray,
+                    goal: FloatArray, L: int, speed_fraction: float) -> str:
+    """Which bound a failed nominal QP breaks, by relaxing one bound at a time.
+
+    ``"corridor"`` when the QP is feasible without the corridor around the route,
+    ``"input bound speed_fraction * U"`` when it needs more than the nominal's
+    share of U, else ``"input bound U in L steps"`` (no input sequence in U
+    joins start and goal in L steps).
+    """
+    if nominal_trajectory(model, U, free, route, start, goal, L, speed_fraction, corridor=np.inf) is not None:
+        return "corridor: the nominal cannot keep half the route's clearance"
+    if nominal_trajectory(model, U, free, route, start, goal, L, 1.0, corridor=np.inf) is not None:
+        return f"input bound speed_fraction * U = {speed_fraction:g} U"
+    return f"input bound U: no input sequence joins start and goal in L = {L} steps"

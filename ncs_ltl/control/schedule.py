@@ -114,6 +114,60 @@ class SimplexShape:
         return w
 
 
+class ParallelotopeShape:
+    """Multilinear vertex weights on a parallelotope ``{z : -lo_i <= g_i . z <= hi_i}`` (n pairs of facets).
+
+    The affine image of a box (the tube shapes of ``Z: auto`` are usually
+    parallelotopes): with ``t_i = (g_i . z + lo_i) / (lo_i + hi_i)``, vertex ``s``
+    gets ``prod_i (t_i if bits[s, i] else 1 - t_i)``, as on a box. One small
+    matrix-vector product more than :class:`BoxShape`, far fewer operations than
+    a triangulation in 4-D (measured: 34 simplices for the 4-D double
+    integrator's shape).
+    """
+
+    kind = "parallelotope"
+
+    def __init__(self, vertices: FloatArray, G: FloatArray, lo: FloatArray, hi: FloatArray) -> None:
+        Y = vertices @ G.T
+        bits = Y > 0.5 * (hi - lo)
+        if not np.allclose(np.where(bits, hi, -lo), Y, atol=1e-7 * (1 + np.abs(Y).max())) or len(
+                set((bits @ (1 << np.arange(bits.shape[1]))).tolist())) != vertices.shape[0]:
+            raise ControlError("interpolation: the vertex list of a parallelotope does not list each corner once")
+        self.G, self.lo, self.inv = G, lo, 1.0 / (lo + hi)
+        self.bits = bits
+        self.p = vertices.shape[0]
+
+    def weights(self, z: FloatArray) -> FloatArray:
+        t = (self.G @ z + self.lo) * self.inv
+        np.clip(t, 0.0, 1.0, out=t)
+        return np.where(self.bits, t, 1.0 - t).prod(axis=1)
+
+
+def _parallelotope(P: Polytope) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """``(G, lo, hi)`` with ``P = {z : -lo <= G z <= hi}`` when P has n pairs of opposite facets, else None."""
+    H, b = P.H, P.b
+    n = H.shape[1]
+    if H.shape[0] != 2 * n:
+        return None
+    used = np.zeros(2 * n, dtype=bool)
+    G, lo, hi = [], [], []
+    for a in range(2 * n):
+        if used[a]:
+            continue
+        match = [k for k in range(2 * n) if not used[k] and k != a and np.allclose(H[k], -H[a], atol=1e-9)]
+        if not match:
+            return None
+        k = match[0]
+        used[a] = used[k] = True
+        G.append(H[a])
+        hi.append(b[a])
+        lo.append(b[k])
+    Gm = np.array(G)
+    if abs(np.linalg.det(Gm)) < 1e-9:
+        return None
+    return Gm, np.array(lo), np.array(hi)
+
+
 # ---------------------------------------------------------------- tube slots
 class TubeSlot:
     """One tube (or region) of the schedule with everything a control step needs.
@@ -292,9 +346,11 @@ def _scenario_of(abstraction: Abstraction, scenario: Scenario | None) -> Scenari
                                f"not for {scenario.name!r}")
         return scenario
     try:
-        return scenario_from_dict(abstraction.scenario_raw)
+        sc = scenario_from_dict(abstraction.scenario_raw)
+        abstraction.check_scenario(sc)  # also: a computed tube shape Z is the stored one
     except NcsLtlError as exc:
         raise ControlError(f"abstraction: its scenario does not validate ({exc})") from None
+    return sc
 
 
 def _check_names(seq: Sequence[str], where: str, states: Sequence[str]) -> tuple[str, ...]:
@@ -394,10 +450,13 @@ def build_schedule(abstraction: Abstraction, prefix: Sequence[str], cycle: Seque
     )
 
 
-def _shape_for(P: Polytope, vertices: FloatArray) -> BoxShape | SimplexShape:
+def _shape_for(P: Polytope, vertices: FloatArray) -> BoxShape | ParallelotopeShape | SimplexShape:
     if P.box is not None:
         lo, hi = P.box
         return BoxShape(vertices, lo, hi)
+    par = _parallelotope(P)
+    if par is not None and vertices.shape[0] == 2 ** P.dim:
+        return ParallelotopeShape(vertices, *par)
     return SimplexShape(vertices)
 
 
@@ -415,6 +474,10 @@ def _pair_tubes(ab: Abstraction, sc: Scenario, pair: tuple[str, str], Hz: FloatA
         Uv = np.asarray(loop.vertex_inputs, dtype=float)
         if V.ndim != 2 or Uv.shape != (V.shape[0], m):
             raise ControlError(f"abstraction: self-loop {src} has {Uv.shape} vertex inputs for {V.shape} vertices")
+        if getattr(loop, "center", None) is not None:  # an inner stay set center + eps Z (a tube slot)
+            c, e = np.asarray(loop.center, dtype=float), float(loop.eps)
+            slot = _make_slot(Hz, e + Hz @ c, S_z, z_shape, Uv, Bt, f"{src} (stay set)", center=c, eps=e)
+            return PairTubes(src, dst, 1, True, ((slot, slot),))
         shape = _shape_for(R, V)
         S = disturbance_reach_support(ab.A, sc.W, R.H, horizon)
         slot = _make_slot(R.H, R.b, S, shape, Uv, Bt, f"{src} (stay)", center=None, eps=None)

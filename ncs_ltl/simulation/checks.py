@@ -136,7 +136,7 @@ def _tube_sequence(scenario: Scenario, abstraction: Abstraction, prefix: Sequenc
 
     ``X*_0`` is the first pair's ``X_0``; each pair then contributes its
     ``X_1 .. X_L`` (so ``X_L`` is the tube at the junction); a stay ``(R, R)``
-    contributes ``R`` once. Each entry lists one ``(H, b)`` per start sample.
+    contributes its stay set once (``R``, or the inner set ``center + eps Z`` of its self-loop). Each entry lists one ``(H, b)`` per start sample.
     """
     Hz = gauge_matrix(scenario.Z)
     word = list(prefix) + list(cycle)
@@ -147,6 +147,10 @@ def _tube_sequence(scenario: Scenario, abstraction: Abstraction, prefix: Sequenc
     def tubes(pair: tuple[str, str]) -> list[list[tuple[FloatArray, FloatArray]]]:
         a, b = pair
         if a == b:
+            loop = abstraction.self_loops[a]
+            if getattr(loop, "center", None) is not None:  # an inner stay set center + eps Z
+                S = (Hz, loop.eps + Hz @ loop.center)
+                return [[S], [S]]
             R = regions[a]
             return [[(R.H, R.b)], [(R.H, R.b)]]
         t = abstraction.transitions[pair]
