@@ -244,48 +244,61 @@ def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
     free = free_space(sc, i, j)
     ci, cj = ctx.centres[i], ctx.centres[j]
     job = route_job(free, ci, cj, ctx.grid.bottleneck((i, j), ci, cj), ctx.grid.cell_gauge)
-    route = _route(sc, ctx, job, i, j)
     target = Rj.polytope if terminal is None else Polytope.from_hrep(*terminal)
-    tr = _analyse_pair(sc, Ri, Rj, free, route, target, terminal is not None)
-    return Transition(tr.source, tr.target, tr.exists, tr.reason, tr.L, tr.samples, tr.checks,
+    best: Transition | None = None
+    tried = 0
+    for level in range(len(job.clearances)):
+        route = _route(sc, ctx, job, i, j, level)
+        if route.waypoints is None:
+            continue
+        tried += 1
+        tr = _analyse_pair(sc, Ri, Rj, free, route, target, terminal is not None)
+        if tr.exists:
+            best = tr
+            break
+        if best is None or _rank(tr.reason) > _rank(best.reason):  # type: ignore[arg-type]
+            best = tr
+        # A route with less clearance can pass where the wide one bent too sharply or into too strong a
+        # drift for the nominal's corridor; nothing else is helped by hugging the obstacles (measured on
+        # the 16-region map: LP infeasibility got no better on the lower levels, at 2 to 5 s a pair).
+        if not tr.reason.startswith("no feasible nominal (corridor"):  # type: ignore[union-attr]
+            break
+    if best is None:
+        checks = {"route_clearance": 0.0, "route_planner": "", "D1": False, "D2": False,
+                  "terminal": f"stay set of {Rj.name}" if terminal is not None else Rj.name}
+        best = Transition(Ri.name, Rj.name, False, "no path", 0, (), checks)
+    checks = {**best.checks, "route_levels_tried": tried}
+    return Transition(best.source, best.target, best.exists, best.reason, best.L, best.samples, checks,
                       time_s=time.perf_counter() - t0)
 
 
-def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int) -> Route:
-    """Clearance levels in turn: the straight segment when it is clear, else OMPL (seeded per pair and level),
-    then the grid search (module docstring)."""
+def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> Route:
+    """The route at one clearance level: the straight segment when it keeps the clearance, else OMPL
+    (seeded per pair and level), else the grid search (module docstring)."""
     s = sc.abstraction
+    c = float(job.clearances[level])
+    if straight_clear(job, level):  # what a planner and its simplifier end with in open space
+        return Route(np.vstack([job.start, job.goal]), c, 0, 0.0, "straight")
     guard = 30.0 + 10.0 * s.planner_time
-    iterations = 0
-    t_plan = 0.0
-    for level in range(len(job.clearances)):
-        if straight_clear(job, level):  # what a planner and its simplifier end with in open space
-            return Route(np.vstack([job.start, job.goal]), float(job.clearances[level]), iterations, t_plan,
-                         "straight")
-        w, c, it, t = planner().plan(job, level, s, route_seed(s.seed, i, j) + level, guard)
-        iterations += it
-        t_plan += t
-        if w is not None:
-            return Route(np.asarray(w, dtype=float), c, iterations, t_plan, "ompl")
-        t0 = time.perf_counter()
-        g = grid_route(job, level, ctx.grid, (i, j))
-        t_plan += time.perf_counter() - t0
-        if g is not None:
-            return Route(g, float(job.clearances[level]), iterations, t_plan, "grid")
-    return Route(None, 0.0, iterations, t_plan, "")
+    w, _, it, t = planner().plan(job, level, s, route_seed(s.seed, i, j) + level, guard)
+    if w is not None:
+        return Route(np.asarray(w, dtype=float), c, it, t, "ompl")
+    t0 = time.perf_counter()
+    g = grid_route(job, level, ctx.grid, (i, j))
+    t += time.perf_counter() - t0
+    if g is not None:
+        return Route(g, c, it, t, "grid")
+    return Route(None, c, it, t, "")
 
 
 def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: Route, target: Polytope,
                   inner: bool) -> Transition:
+    """Nominal, tubes and checks along one route, with the slow-downs in turn."""
     checks: dict = {
         "route_clearance": route.clearance,
-        "planner_iterations": route.iterations,
         "route_planner": route.planner,
         "terminal": f"stay set of {Rj.name}" if inner else Rj.name,
     }
-    if route.waypoints is None:
-        checks.update(D1=False, D2=False)
-        return Transition(Ri.name, Rj.name, False, "no path", 0, (), checks)
     best: _Attempt | None = None
     for slowdown in SLOWDOWNS:
         attempt = _attempt(scenario, Ri, Rj, free, route.waypoints, slowdown, target)
@@ -295,6 +308,8 @@ def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, r
             return Transition(Ri.name, Rj.name, True, None, L, attempt.samples, checks)
         if best is None or _rank(attempt.reason) > _rank(best.reason):  # type: ignore[arg-type]
             best = attempt
+        if attempt.reason.startswith("no feasible nominal (input bound"):  # type: ignore[union-attr]
+            break  # the drift or the distance needs more input than the nominal may use: slower does not help
     assert best is not None
     checks.update(best.checks)
     return Transition(Ri.name, Rj.name, False, best.reason, 0, (), checks)

@@ -148,7 +148,7 @@ def _run_dask(scenario: Scenario, tasks, n_workers: int, scheduler: str | None,
         futures = [client.submit(_dask_task, raw, i, j, term, pure=False, key=f"ncs-ltl-pair-{tag}-{k}")
                    for k, (i, j, term) in enumerate(tasks)]
         index = {f.key: k for k, f in enumerate(futures)}
-        for fut in dask_completed(futures):
+        for fut in dask_completed(futures, loop=client.loop):
             done(index[fut.key], fut.result())
     finally:
         client.close()

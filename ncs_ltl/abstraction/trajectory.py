@@ -41,6 +41,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage, sparse
+from scipy.optimize import linprog
 
 from ..config import AbstractionSettings
 from ..dynamics import LTIModel
@@ -592,6 +593,16 @@ def nominal_trajectory(
     elif separating:
         rows, c_hi = separating_rows(free, ref, inner, 1.0 - corridor)
         A_c = sparse.hstack([rows, sparse.csr_matrix((rows.shape[0], nu))])
+
+    # Feasibility first, by an LP on HiGHS (the constraints are linear): OSQP proves infeasibility
+    # only slowly (measured: 0.9 s at its iteration cap for L = 1000, against milliseconds here).
+    A_eq = sparse.vstack([A_dyn, E0, EL], format="csr")
+    b_eq = np.concatenate([np.zeros(L * n), start, goal])
+    A_in = sparse.vstack([A_u, A_c], format="csr")
+    b_in = np.concatenate([u_hi, c_hi])
+    feas = linprog(np.zeros(N), A_ub=A_in, b_ub=b_in, A_eq=A_eq, b_eq=b_eq, bounds=(None, None), method="highs")
+    if feas.status != 0:
+        return None
 
     Acon = sparse.vstack([A_dyn, E0, EL, A_u, A_c], format="csc")
     lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
