@@ -308,8 +308,10 @@ def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, r
             return Transition(Ri.name, Rj.name, True, None, L, attempt.samples, checks)
         if best is None or _rank(attempt.reason) > _rank(best.reason):  # type: ignore[arg-type]
             best = attempt
-        if attempt.reason.startswith("no feasible nominal (input bound"):  # type: ignore[union-attr]
-            break  # the drift or the distance needs more input than the nominal may use: slower does not help
+        if attempt.reason.startswith("no feasible nominal"):  # type: ignore[union-attr]
+            # Too much input for the nominal (drift, distance) is not helped by going slower, and a
+            # corridor the nominal cannot keep is tried again on a route with less clearance (the caller).
+            break
     assert best is not None
     checks.update(best.checks)
     return Transition(Ri.name, Rj.name, False, best.reason, 0, (), checks)

@@ -594,8 +594,11 @@ def nominal_trajectory(
         rows, c_hi = separating_rows(free, ref, inner, 1.0 - corridor)
         A_c = sparse.hstack([rows, sparse.csr_matrix((rows.shape[0], nu))])
 
-    # Feasibility first, by an LP on HiGHS (the constraints are linear): OSQP proves infeasibility
-    # only slowly (measured: 0.9 s at its iteration cap for L = 1000, against milliseconds here).
+    # Feasibility first, by LPs on HiGHS (the constraints are linear): OSQP proves infeasibility
+    # only slowly (measured: 0.9 s at its iteration cap for L = 1000). A coarse relaxation first
+    # (every K-th step, :func:`_coarse_feasible`): when it is infeasible, so is the full problem.
+    if not _coarse_feasible(A, B, U, speed_fraction, L, start, goal, sparse.csr_matrix(A_c)[:, :nx], c_hi, Hz):
+        return None
     A_eq = sparse.vstack([A_dyn, E0, EL], format="csr")
     b_eq = np.concatenate([np.zeros(L * n), start, goal])
     A_in = sparse.vstack([A_u, A_c], format="csr")
@@ -625,6 +628,77 @@ def nominal_trajectory(
     for k in range(L):  # the recursion is inherently sequential
         x[k + 1] = A @ x[k] + B @ u[k]
     return Nominal(centers=x, inputs=u, reference=ref)
+
+
+#: Steps of the coarse relaxation of the nominal's feasibility (about this many coarse steps).
+COARSE_STEPS = 40
+
+
+def _coarse_feasible(A: FloatArray, B: FloatArray, U: Polytope, f: float, L: int, start: FloatArray,
+                     goal: FloatArray, corridor: sparse.csr_matrix, c_hi: FloatArray, Hz: FloatArray) -> bool:
+    r"""A relaxation of the nominal's constraints on every K-th step; False proves the full problem infeasible.
+
+    With ``K = ceil(L / COARSE_STEPS)`` and coarse steps ``t_0 = 0, K, 2K, .., L``,
+    the states ``x_{t_i}`` of any feasible nominal satisfy
+    ``x_{t_{i+1}} = A^g x_{t_i} + v_i`` with ``g = t_{i+1} - t_i`` and
+    ``v_i = sum_{j<g} A^{g-1-j} B u_{t_i + j}`` in ``P_g = (+)_{j<g} A^j B (f U)``,
+    whose support in any direction ``d`` is ``sum_{j<g} f h_U(B' A^j' d)``; keeping
+    only the directions ``D`` (the axes and the rows of ``Hz``, both signs) and
+    only the corridor rows of the coarse steps enlarges the feasible set. So an
+    infeasible coarse LP (a few dozen steps) proves the full one (``L`` steps)
+    infeasible, in a fraction of its time.
+    """
+    n = A.shape[0]
+    K = int(math.ceil(L / COARSE_STEPS))
+    if K <= 1:
+        return True
+    T = list(range(0, L, K)) + [L]
+    M = len(T) - 1
+    gaps = [T[i + 1] - T[i] for i in range(M)]
+    D = np.vstack([np.eye(n), -np.eye(n), Hz, -Hz])
+    Uv = U.vertices
+    power: dict[int, FloatArray] = {}
+    supp: dict[int, FloatArray] = {}
+    Aj = np.eye(n)
+    acc = np.zeros(D.shape[0])
+    for j in range(max(gaps)):
+        acc = acc + f * ((D @ Aj @ B) @ Uv.T).max(axis=1)  # h_{f U}(B' A^j' d) for every d
+        Aj = A @ Aj
+        if j + 1 in gaps:
+            power[j + 1], supp[j + 1] = Aj.copy(), acc.copy()
+    nxc, nv = (M + 1) * n, M * n
+    eye = sparse.eye(n, format="csr")
+    # Rows i*n..(i+1)*n-1: -A^g x_i + x_{i+1} - v_i = 0, assembled as one COO matrix.
+    r0 = np.arange(M)[:, None, None] * n + np.arange(n)[None, :, None]  # (M, n, 1) row of each block row
+    Ablk = np.stack([-power[g] for g in gaps])  # (M, n, n)
+    rr = np.concatenate([np.broadcast_to(r0, (M, n, n)).reshape(-1), np.arange(M * n), np.arange(M * n)])
+    cc = np.concatenate([(np.arange(M)[:, None, None] * n + np.arange(n)[None, None, :]).repeat(n, axis=1).reshape(-1),
+                         n + np.arange(M * n), nxc + np.arange(M * n)])
+    vv = np.concatenate([Ablk.reshape(-1), np.ones(M * n), -np.ones(M * n)])
+    rows = [sparse.csr_matrix((vv, (rr, cc)), shape=(M * n, nxc + nv))]
+    E0 = sparse.hstack([eye, sparse.csr_matrix((n, nxc + nv - n))])
+    EL = sparse.hstack([sparse.csr_matrix((n, nxc - n)), eye, sparse.csr_matrix((n, nv))])
+    A_eq = sparse.vstack(rows + [E0, EL], format="csr")
+    b_eq = np.concatenate([np.zeros(M * n), start, goal])
+    A_v = sparse.hstack([sparse.csr_matrix((M * D.shape[0], nxc)), sparse.kron(sparse.eye(M), sparse.csr_matrix(D))])
+    b_v = np.concatenate([supp[g] for g in gaps])
+    # Corridor rows of the coarse interior steps, their columns moved to the coarse states.
+    C = corridor.tocsr()
+    nz = C.indptr[1:] > C.indptr[:-1]
+    step_of_row = np.full(C.shape[0], -1)
+    step_of_row[nz] = C.indices[C.indptr[:-1][nz]] // n
+    coarse_index = {t: i for i, t in enumerate(T)}
+    keep = np.array([t in coarse_index and 0 < t < L for t in step_of_row], dtype=bool)
+    blocks = [A_v]
+    rhs = [b_v]
+    if np.any(keep):
+        Ck = C[keep].tocoo()
+        cols = np.array([coarse_index[c // n] * n + c % n for c in Ck.col])
+        blocks.append(sparse.csr_matrix((Ck.data, (Ck.row, cols)), shape=(int(keep.sum()), nxc + nv)))
+        rhs.append(c_hi[keep])
+    res = linprog(np.zeros(nxc + nv), A_ub=sparse.vstack(blocks, format="csr"), b_ub=np.concatenate(rhs),
+                  A_eq=A_eq, b_eq=b_eq, bounds=(None, None), method="highs")
+    return res.status != 2
 
 
 def separating_rows(free: FreeSpace, ref: FloatArray, steps: NDArray[np.int64], keep: float
