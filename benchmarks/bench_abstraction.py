@@ -1,17 +1,27 @@
-"""Benchmark of the abstraction of the example (paper Section IV; the paper needed 950 s).
+"""Benchmark of the abstraction (paper Section IV; the paper needed 950 s for its example).
 
-Prints, for ``config/paper_example.yaml``:
+Prints, side by side in one run:
 
-1. the whole abstraction after imports (``build_abstraction``), best and median
-   of ``--repeat`` runs, and the time per pair of the best run;
-2. Problem 1 (first stage) of every pair on the same nominal trajectory, solved
-   (a) as assembled by the package (scipy.sparse Kronecker products, HiGHS) and
-   (b) in a straightforward cvxpy formulation with one constraint per tube step
-   and vertex (solved with HiGHS through cvxpy when cvxpy has it, else cvxpy's
-   default LP solver), side by side with the ratio and the two optimal values.
+1. the whole abstraction of ``config/paper_example.yaml`` after imports
+   (``build_abstraction``, default workers: every core), best and median of
+   ``--repeat`` runs (target: no slower than 0.47 s, the best of 5 before the
+   parallel engine, on a quiet machine);
+2. the other scenarios (``config/double_integrator_4d.yaml``, ``config/grid16.yaml``,
+   ``config/open_example.yaml``, ``test/data/scenario_3d.yaml``): build time, pairs
+   and stays found, and for the 16-region map the clear-and-holdable pairs found
+   (the criterion of ``test/test_scenarios.py``) and the speed-up from 1 to 2
+   workers. Targets: the 4-D double integrator in at most 30 s with every pair and
+   stay, the 16-region map in at most 12 s, speed-up at least 1.7x;
+3. the controller's cost per packet on the 4-D shape (a parallelotope, 16
+   vertices) and on the example's box, from closed-loop runs;
+4. Problem 1 (first stage) of every pair of the example on the same nominal
+   trajectory, solved (a) as assembled by the package (scipy.sparse Kronecker
+   products, HiGHS) and (b) in a straightforward cvxpy formulation with one
+   constraint per tube step and vertex, side by side with the ratio and the two
+   optimal values (target: >= 10x faster than cvxpy).
 
-Targets on the 2-core machine: whole abstraction <= 1 s, and >= 10x faster than
-the cvxpy formulation. Usage: ``.venv/bin/python benchmarks/bench_abstraction.py``.
+Usage: ``.venv/bin/python benchmarks/bench_abstraction.py [--repeat 5] [--quick]``
+(``--quick`` skips the one-worker run of the 16-region map and the cvxpy table).
 """
 
 from __future__ import annotations
@@ -26,6 +36,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from ncs_ltl.abstraction.build import build_abstraction, free_space  # noqa: E402
+from ncs_ltl.abstraction.parallel import default_workers  # noqa: E402
 from ncs_ltl.abstraction.tubes import TubeProblem, solve_problem1  # noqa: E402
 from ncs_ltl.config import load_scenario  # noqa: E402
 from ncs_ltl.geometry import gauge_matrix  # noqa: E402
@@ -52,10 +63,93 @@ def cvxpy_problem1(tp: TubeProblem, solver: str | None):
     return prob.status, float(eps.value[0]) if eps.value is not None else float("nan")
 
 
+def _table(header, rows) -> None:
+    widths = [max(len(str(r[k])) for r in [header, *rows]) for k in range(len(header))]
+    print("  ".join(str(h).ljust(w) for h, w in zip(header, widths)))
+    print("  ".join("-" * w for w in widths))
+    for r in rows:
+        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths)))
+
+
+def _timed_build(scenario, workers=None, engine="process"):
+    t0 = time.perf_counter()
+    ab = build_abstraction(scenario, workers=workers, engine=engine)
+    return time.perf_counter() - t0, ab
+
+
+def scenarios_table(quick: bool) -> None:
+    """Section 2 of the module docstring."""
+    sys.path.insert(0, str(ROOT / "test"))
+    import yaml
+    from test_scenarios import _clear_and_holdable
+
+    rows = []
+    cores = default_workers()
+    plan = [("double_integrator_4d", ROOT / "config" / "double_integrator_4d.yaml", "<= 30 s, every pair and stay"),
+            ("grid16", ROOT / "config" / "grid16.yaml", "<= 12 s, every clear-and-holdable pair"),
+            ("open_example", ROOT / "config" / "open_example.yaml", "R4->R2 found"),
+            ("3-D", ROOT / "test" / "data" / "scenario_3d.yaml", "")]
+    grid_times = {}
+    for name, path, target in plan:
+        sc = load_scenario(path)
+        dt, ab = _timed_build(sc)
+        pairs = sum(t.exists for t in ab.transitions.values())
+        stays = sum(s.exists for s in ab.self_loops.values())
+        inner = sum(s.exists and s.center is not None for s in ab.self_loops.values())
+        note = target
+        if name == "grid16":
+            grid_times[cores] = dt
+            good = _clear_and_holdable(yaml.safe_load(path.read_text()))
+            found = sum(ab.transitions[g].exists for g in good)
+            note = f"{target}; clear-and-holdable found {found} of {len(good)}"
+        if name == "open_example":
+            note = f"R4->R2 {'found' if ab.transitions[('R4', 'R2')].exists else 'MISSING'}"
+        reasons: dict[str, int] = {}
+        for t in ab.transitions.values():
+            if not t.exists:
+                key = t.reason.split(" (")[0] if t.reason else "?"
+                reasons[key] = reasons.get(key, 0) + 1
+        why = ", ".join(f"{v} {k}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])) or "-"
+        rows.append((name, f"{sc.n}/{sc.m}", f"{ab.Z_vertices.shape[0]}", cores, f"{dt:.2f}",
+                     f"{pairs} of {len(ab.transitions)}", f"{stays} of {len(ab.self_loops)} ({inner} inner)", why, note))
+    if not quick:
+        sc = load_scenario(ROOT / "config" / "grid16.yaml")
+        dt1, _ = _timed_build(sc, workers=1)
+        grid_times[1] = dt1
+        rows.append(("grid16", "2/2", "4", 1, f"{dt1:.2f}", "", "", "",
+                     f"speed-up 1 -> {cores} workers: {dt1 / grid_times[cores]:.2f}x (target >= 1.7x)"))
+    _table(("scenario", "n/m", "|Z vertices|", "workers", "build [s]", "pairs", "stays", "missing pairs", "target"),
+           rows)
+
+
+def packet_table() -> None:
+    """Section 3 of the module docstring: per-packet controller time on the computed shape and on a box."""
+    import numpy as np
+
+    from ncs_ltl.planning import plan
+    from ncs_ltl.simulation import simulate
+
+    rows = []
+    for name, path, formula in [("double_integrator_4d", ROOT / "config" / "double_integrator_4d.yaml",
+                                 "G(F p1 & F p2 & F p3)"),
+                                ("paper_example", ROOT / "config" / "paper_example.yaml",
+                                 "G(F p1 & F p2 & F p3 & F p4)")]:
+        sc = load_scenario(path)
+        ab = build_abstraction(sc)
+        p = plan(ab, formula)
+        run = simulate(sc, ab, p, steps=800, disturbance="uniform", seed=0)
+        t = np.asarray(run.packet_times_s) * 1e6
+        rows.append((name, f"{ab.Z_vertices.shape[0]}", run.transmissions, f"{np.median(t):.1f}",
+                     f"{np.percentile(t, 99):.1f}", f"{np.mean(run.l_star):.2f}"))
+    _table(("scenario", "|Z vertices|", "packets (k in [0, 800])", "median [us/packet]", "p99 [us/packet]",
+            "mean l*"), rows)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default=str(ROOT / "config" / "paper_example.yaml"))
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
 
     scenario = load_scenario(args.scenario)
@@ -73,8 +167,15 @@ def main() -> int:
     ab = best[1]
     print(f"whole abstraction of {scenario.name} after imports: best {min(runs):.3f} s, "
           f"median {statistics.median(runs):.3f} s over {args.repeat} runs (paper: 950 s)")
-    print(f"transition system: {len(ab.transition_system().edges)} transitions")
+    print(f"transition system: {len(ab.transition_system().edges)} transitions; workers: {default_workers()} "
+          f"(process pool); target: <= 0.47 s on a quiet machine")
     print()
+    scenarios_table(args.quick)
+    print()
+    packet_table()
+    print()
+    if args.quick:
+        return 0
 
     import cvxpy as cp
 

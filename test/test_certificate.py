@@ -156,3 +156,57 @@ def test_cli_certify_exit_codes(paper_abstraction_path, doc, tmp_path):
     missing = subprocess.run([sys.executable, "-m", "ncs_ltl.cli", "certify", str(tmp_path / "none.json")],
                              cwd=REPO, capture_output=True, text=True, timeout=120)
     assert missing.returncode == 2 and len(missing.stderr.strip().splitlines()) == 1
+
+
+# ---------------------------------------------------------------- computed shapes and inner stay sets
+@pytest.fixture(scope="module")
+def di_doc(tmp_path_factory) -> dict:
+    from ncs_ltl.abstraction.build import build_abstraction
+    from ncs_ltl.abstraction.system import save_abstraction
+    from ncs_ltl.config import load_scenario
+
+    ab = build_abstraction(load_scenario(REPO / "config" / "double_integrator_4d.yaml"))
+    path = save_abstraction(ab, tmp_path_factory.mktemp("di") / "di.json")
+    return json.loads(path.read_text())
+
+
+def test_certificate_passes_on_a_computed_shape_with_inner_stays(di_doc, tmp_path):
+    report = certify(_save(tmp_path, di_doc))
+    assert report.ok, report.format()
+    names = {c.name for c in report.checks}
+    assert {"Z", "R2->R2 inside", "R2->R2 invariance", "R1->R2 terminal"} <= names
+
+
+def test_moved_stay_set_fails_inside_or_invariance(di_doc, tmp_path):
+    d = json.loads(json.dumps(di_doc))
+    loop = next(s for s in d["self_loops"] if s["region"] == "R2")
+    loop["center"][0] += 0.3  # pushed against the region's face; vertices and inputs left as they were
+    failed = _failed(certify(_save(tmp_path, d)))
+    assert "R2->R2 inside" in failed or "R2->R2 vertex_inputs_in_U" in failed
+
+
+def test_enlarged_stay_set_fails(di_doc, tmp_path):
+    d = json.loads(json.dumps(di_doc))
+    loop = next(s for s in d["self_loops"] if s["region"] == "R3")
+    e = loop["eps"] * 1.5
+    c = loop["center"]
+    loop["eps"] = e
+    loop["vertices"] = [[ci + e * zi for ci, zi in zip(c, z)] for z in d["Z_vertices"]]
+    failed = _failed(certify(_save(tmp_path, d)))
+    assert "R3->R3 inside" in failed
+
+
+def test_landing_outside_the_stay_set_fails_terminal(di_doc, tmp_path):
+    # Shrink R1's stay set around its centre: the transitions into R1 that ended in the old set now end
+    # outside the new one (still inside R1), which the certificate must refuse.
+    d = json.loads(json.dumps(di_doc))
+    loop = next(s for s in d["self_loops"] if s["region"] == "R1")
+    loop["eps"] *= 0.2
+    failed = _failed(certify(_save(tmp_path, d)))
+    assert {"R2->R1 terminal", "R3->R1 terminal"} <= failed
+
+
+def test_computed_shape_must_contain_the_origin(di_doc, tmp_path):
+    d = json.loads(json.dumps(di_doc))
+    d["Z"]["b"][0] = -abs(d["Z"]["b"][0])
+    assert "Z" in _failed(certify(_save(tmp_path, d))) or not certify(_save(tmp_path, d)).ok

@@ -89,6 +89,18 @@ def _gauge_brute(x: np.ndarray, Z: Polytope, P: Polytope, inner: bool) -> float:
     return 0.5 * (lo + hi)
 
 
+@settings(max_examples=10, deadline=None, derandomize=True)
+@given(Z=vertex_polytopes(dim=4, centred=True), P=st.one_of(boxes(dim=4), vertex_polytopes(dim=4)),
+       seed=st.integers(0, 1000))
+def test_gauge_distance_in_4d_against_the_lp(Z, P, seed):
+    # The exact path (facet normals of P + (-Z) from Qhull) against the LP
+    # min eps s.t. y in P, Hz (y - x) <= eps, solved point by point.
+    from ncs_ltl.geometry import _distance_lp, gauge_matrix
+
+    X = np.random.default_rng(seed).uniform(-6, 6, size=(5, 4))
+    np.testing.assert_allclose(distance_to_blocking(X, Z, P), _distance_lp(X, gauge_matrix(Z), P), atol=1e-6)
+
+
 @SETTINGS
 @given(Z=st.one_of(boxes(centred=True), vertex_polytopes(centred=True)), P=st.one_of(boxes(), vertex_polytopes()),
        seed=st.integers(0, 1000))

@@ -66,6 +66,18 @@ def test_double_integrator_closed_loop_has_no_violation(di_built, formula):
     _closed_loop(sc, ab, formula, steps=1500)
 
 
+def test_lower_bound_works_on_an_inner_stay(di_built):
+    from ncs_ltl.control.self_triggered import SelfTriggeredController
+    from ncs_ltl.simulation import transmission_lower_bound
+
+    sc, ab, _ = di_built
+    p = plan(ab, "F p2 & F G p3")
+    run = simulate(sc, ab, p, steps=1200, disturbance="adversarial", seed=1)
+    ctrl = SelfTriggeredController.from_plan(ab, p, sc.horizon, scenario=sc)
+    bound = transmission_lower_bound(ctrl, 1200)
+    assert 1 <= bound <= run.transmissions
+
+
 def test_three_dimensional_scenario_closed_loop(tmp_path):
     sc = load_scenario(DATA / "scenario_3d.yaml")
     ab = build_abstraction(sc)

@@ -8,10 +8,14 @@ ends in ``S``), then every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Sectio
 
 1. a route in ``X_ij`` from the Chebyshev centre of ``R_i`` to that of ``R_j``
    that keeps a clearance of 80 % of the best corridor's bottleneck (measured on
-   a grid), then half of it, then none; OMPL first, a grid search when OMPL finds
-   nothing (:mod:`~ncs_ltl.abstraction.trajectory`; every route in its own seeded
-   child process, :mod:`~ncs_ltl.abstraction.planner`);
-2. a dynamically feasible nominal trajectory along it (OSQP);
+   a grid), then half of it, then none: the straight segment when it keeps the
+   clearance, else OMPL, else a grid search
+   (:mod:`~ncs_ltl.abstraction.trajectory`; every OMPL route in its own seeded
+   child process, :mod:`~ncs_ltl.abstraction.planner`). The next level is also
+   tried when the nominal cannot keep the route's corridor;
+2. a dynamically feasible nominal trajectory along it (OSQP, after an LP test
+   of feasibility; with separating half-spaces instead of the corridor when the
+   corridor is infeasible);
 3. ``eps_bar_l`` at every nominal state, Problem 1 (HiGHS), (D.1); when one
    tube cannot contain ``R_i``, Remark 2's cover: ``R_i`` is split into grid
    pieces (at most ``max_cover_samples``), one start sample per piece, all with
@@ -22,8 +26,9 @@ ends in ``S``), then every ordered pair ``(R_i, R_j)``, ``i != j`` (paper Sectio
 A pair for which this fails is kept as a missing transition with its reason:
 ``"no path"`` (no route with clearance in ``X_ij``), ``"no feasible nominal
 (<bound>)"`` (the bound the nominal QP breaks), ``"LP infeasible"``, ``"D.1
-fails"`` or ``"D.2 fails"``. Each step is retried with a slower nominal (``L``
-times 1.5, then 2.25) before giving up.
+fails"`` or ``"D.2 fails"``. The tube steps are retried with a slower nominal
+(``L`` times 1.5, then 2.25) before giving up; a nominal that breaks an input
+bound is not (going slower does not reduce the drift).
 
 Pairs are independent and run in parallel (:mod:`~ncs_ltl.abstraction.parallel`:
 a process pool on every core by default, or Dask). Nothing here draws random

@@ -15,7 +15,9 @@ File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/2"``)::
           "L": 57,                                     # 0 (and no samples) when missing
           "checks": {"D1": true, "D2": true, "eps0_needed": 0.5, "lp_status": "optimal",
                      "samples": 1, "cover": "single tube", "route_clearance": 0.34,
-                     "terminal": "R2" or "stay set of R2", ...},
+                     "route_planner": "straight" | "ompl" | "grid" | "",
+                     "route_levels_tried": 1, "terminal": "R2" | "stay set of R2",
+                     "slowdown": 1.0, "nominal": "ok" | "QP infeasible", ...},
           "samples": [ {                               # Remark 2: initial tubes cover R_i
               "centers": [[...]] (L+1, n), "eps": [...] (L+1,),
               "vertex_inputs": [[[...]]] (L, p, m), "nominal_inputs": [[...]] (L, m),
@@ -52,9 +54,16 @@ precision, so a save/load round trip is exact. Timings are not stored (they
 live on the in-memory objects only), so that the same scenario and seed give the
 same file byte for byte, whatever the number of workers.
 
+``checks`` is informative (a flat mapping of strings, numbers, booleans); only
+``D1``/``D2`` are read back (by the command's table). ``"Z"`` is null only in
+files written from hand-built abstractions without a stored shape.
+
 Format history: ``/1`` had no ``"Z"`` entry and no ``center``/``eps`` in
 self-loops (every stay set was its region); such files still load (the shape is
-then rebuilt from the scenario).
+then the scenario's). ``/2`` adds ``"Z"`` (object with ``"H"``: list of q lists
+of n floats, ``"b"``: list of q floats, every ``b > 0``) and, per self-loop,
+``"center"`` (null or list of n floats) and ``"eps"`` (null or float > 0), both
+null or both given.
 """
 
 from __future__ import annotations
