@@ -151,6 +151,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args()
+    sys.stdout.reconfigure(line_buffering=True)  # tables appear as they are measured
 
     scenario = load_scenario(args.scenario)
     build_abstraction(scenario)  # warm-up: first-call costs of numpy/scipy/OSQP, not of the method

@@ -529,7 +529,8 @@ def nominal_trajectory(
     speed_fraction: float,
     corridor: float = 0.5,
     separating: bool = False,
-) -> Nominal | None:
+    feasibility_only: bool = False,
+) -> Nominal | bool | None:
     r"""Feasible nominal trajectory along ``route`` by one QP on OSQP, or ``None`` if infeasible.
 
     .. math::
@@ -606,6 +607,8 @@ def nominal_trajectory(
     feas = linprog(np.zeros(N), A_ub=A_in, b_ub=b_in, A_eq=A_eq, b_eq=b_eq, bounds=(None, None), method="highs")
     if feas.status != 0:
         return None
+    if feasibility_only:
+        return True
 
     Acon = sparse.vstack([A_dyn, E0, EL, A_u, A_c], format="csc")
     lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
@@ -765,8 +768,9 @@ def nominal_failure(model: LTIModel, U: Polytope, free: FreeSpace, route: FloatA
     share of U, else ``"input bound U in L steps"`` (no input sequence in U
     joins start and goal in L steps).
     """
-    if nominal_trajectory(model, U, free, route, start, goal, L, speed_fraction, corridor=np.inf) is not None:
+    if nominal_trajectory(model, U, free, route, start, goal, L, speed_fraction, corridor=np.inf,
+                          feasibility_only=True):
         return "corridor: the nominal cannot keep half the route's clearance"
-    if nominal_trajectory(model, U, free, route, start, goal, L, 1.0, corridor=np.inf) is not None:
+    if nominal_trajectory(model, U, free, route, start, goal, L, 1.0, corridor=np.inf, feasibility_only=True):
         return f"input bound speed_fraction * U = {speed_fraction:g} U"
     return f"input bound U: no input sequence joins start and goal in L = {L} steps"
