@@ -13,8 +13,8 @@ Engines:
 - ``engine="process"`` (the default, ``workers`` = every core): a
   ``concurrent.futures.ProcessPoolExecutor`` with the ``fork`` start method, so
   the workers start in milliseconds with the scenario, its tube shape and its
-  clearance grid already in memory (the parent builds them before forking). Its
-  workers are not daemonic, so each forks its planner zygote directly.
+  clearance grid already in memory (the parent builds them before forking), and
+  each with one of the parent's planner zygotes (kept across builds).
 - ``engine="dask"``: Dask distributed. With ``scheduler`` (``tcp://host:8786``)
   the tasks go to that cluster; without, to a ``LocalCluster`` of ``workers``
   processes with one thread each, closed after the build. The scenario mapping
@@ -96,13 +96,29 @@ def run_pairs(scenario: Scenario, pairs: Sequence[tuple[int, int]],
         for k, (i, j, term) in enumerate(tasks):
             done(k, analyse_pair(scenario, i, j, term))
     else:
+        from .planner import zygotes
+
         pair_context(scenario)  # built before the fork: the workers inherit it
+        k = min(n_workers, len(tasks))
+        zygotes(k)  # one planner per worker, started (or kept from a previous build) by this process
         ctx = multiprocessing.get_context("fork")
-        with ProcessPoolExecutor(max_workers=min(n_workers, len(tasks)), mp_context=ctx) as pool:
+        counter = ctx.Value("i", 0)
+        with ProcessPoolExecutor(max_workers=k, mp_context=ctx, initializer=_init_worker,
+                                 initargs=(counter,)) as pool:
             futures = {pool.submit(_pool_task, i, j, term): k for k, (i, j, term) in enumerate(tasks)}
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
     return [tr for tr in out if tr is not None]
+
+
+def _init_worker(counter) -> None:
+    """A pool worker takes the next of the parent's zygotes (inherited by fork) as its planner."""
+    from . import planner as pl
+
+    with counter.get_lock():
+        idx = counter.value
+        counter.value += 1
+    pl.assign(pl._POOL[idx])
 
 
 def _pool_task(i: int, j: int, terminal) -> Transition:

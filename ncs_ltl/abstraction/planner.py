@@ -17,8 +17,10 @@ route is planned in its own child process:
 - a fork from the zygote costs a few milliseconds (measured: 4 ms with a small
   query), against about 140 ms for a fresh interpreter importing OMPL.
 
-The zygote is started once per process that plans (:func:`planner`). From an
-ordinary process it is a ``multiprocessing`` fork child. A Dask worker is a
+The zygote is started once per process that plans (:func:`planner`) and kept
+for later builds; a process pool's workers take theirs from the parent
+(:func:`zygotes`, :func:`assign`), so they pay no OMPL import. From an ordinary
+process a zygote is a ``multiprocessing`` fork child. A Dask worker is a
 daemonic process, and ``multiprocessing`` refuses to start children there, so
 there the zygote is a separate interpreter (``python -m
 ncs_ltl.abstraction.planner``) talking over its stdin and stdout; it never
@@ -41,7 +43,10 @@ from typing import Any
 from ..errors import SolverError
 
 _LOCK = threading.Lock()
-_PLANNER: "RoutePlanner | None" = None
+#: Zygotes owned by this process, kept across builds; the first is this process's own planner.
+_POOL: "list[RoutePlanner]" = []
+#: In a pool worker: the parent's zygote handed to it (:func:`assign`), with the worker's pid.
+_ASSIGNED: "tuple[int, RoutePlanner] | None" = None
 
 
 def route_seed(seed: int, i: int, j: int) -> int:
@@ -73,16 +78,26 @@ class RoutePlanner:
             req_r.close()
             res_w.close()
             self._send, self._recv = req_w, res_r
+        self._count = 0
+
+    def alive(self) -> bool:
+        return self._proc is not None and self._pid_owner == os.getpid()
 
     def plan(self, job: Any, level: int, settings: Any, seed: int, guard_s: float) -> tuple:
         """``plan_one(job, settings, level)`` in a fresh child seeded with ``seed``: ``(waypoints, clearance,
         iterations, time_s)``. Raises :class:`SolverError` when the planner does not answer within ``guard_s``."""
+        self._count += 1
+        tag = (os.getpid(), self._count)  # a reply left over by a process that died mid-query is skipped
         try:
-            self._send.send((job, level, settings, int(seed)))
-            if not self._recv.poll(guard_s):
-                self.close()
-                raise SolverError(f"route planner (OMPL) did not answer within {guard_s:.0f} s")
-            status, payload = self._recv.recv()
+            self._send.send((tag, job, level, settings, int(seed)))
+            deadline = time.monotonic() + guard_s
+            while True:
+                if not self._recv.poll(max(deadline - time.monotonic(), 0.0)):
+                    self.close()
+                    raise SolverError(f"route planner (OMPL) did not answer within {guard_s:.0f} s")
+                got, status, payload = self._recv.recv()
+                if got == tag:
+                    break
         except (EOFError, OSError, BrokenPipeError):
             self.close()
             raise SolverError("route planner (OMPL) process died") from None
@@ -114,14 +129,35 @@ class RoutePlanner:
         self._proc = None
 
 
-def planner() -> RoutePlanner:
-    """This process's planner (its zygote is started at the first call and stopped at exit)."""
-    global _PLANNER
+def zygotes(n: int) -> list[RoutePlanner]:
+    """``n`` zygotes owned by this process, started when missing and kept for later builds.
+
+    A process pool's workers are forked after this call and each takes one
+    (:func:`assign`), so that no worker pays OMPL's import and a second build
+    pays nothing at all. Not for a daemonic process (a Dask worker plans with its
+    own zygote).
+    """
     with _LOCK:
-        if _PLANNER is None or _PLANNER._pid_owner != os.getpid() or _PLANNER._proc is None:
-            _PLANNER = RoutePlanner()
-            atexit.register(_PLANNER.close)
-        return _PLANNER
+        _POOL[:] = [z for z in _POOL if z.alive()]
+        while len(_POOL) < n:
+            z = RoutePlanner()
+            atexit.register(z.close)
+            _POOL.append(z)
+        return _POOL[:n]
+
+
+def assign(z: RoutePlanner) -> None:
+    """Make ``z`` (a zygote of the parent, inherited by fork) this worker process's planner."""
+    global _ASSIGNED
+    _ASSIGNED = (os.getpid(), z)
+
+
+def planner() -> RoutePlanner:
+    """This process's planner: the zygote assigned to this pool worker, else this process's first zygote
+    (started at the first call, stopped at exit)."""
+    if _ASSIGNED is not None and _ASSIGNED[0] == os.getpid():
+        return _ASSIGNED[1]
+    return zygotes(1)[0]
 
 
 def _zygote(recv: Connection, send: Connection) -> None:  # pragma: no cover - runs in the zygote
@@ -135,7 +171,7 @@ def _zygote(recv: Connection, send: Connection) -> None:  # pragma: no cover - r
 
     while True:
         try:
-            job, level, settings, seed = recv.recv()
+            tag, job, level, settings, seed = recv.recv()
         except (EOFError, OSError):
             return
         r, w = os.pipe()
@@ -165,7 +201,7 @@ def _zygote(recv: Connection, send: Connection) -> None:  # pragma: no cover - r
         if status == "ok":
             payload = tuple(payload) + (time.perf_counter() - t0,)
         try:
-            send.send((status, payload))
+            send.send((tag, status, payload))
         except (OSError, BrokenPipeError):
             return
 
@@ -173,8 +209,8 @@ def _zygote(recv: Connection, send: Connection) -> None:  # pragma: no cover - r
 def _drain_with_error(recv: Connection, send: Connection, message: str) -> None:  # pragma: no cover
     while True:
         try:
-            recv.recv()
-            send.send(("error", message))
+            tag = recv.recv()[0]
+            send.send((tag, "error", message))
         except (EOFError, OSError):
             return
 
