@@ -595,30 +595,38 @@ def nominal_trajectory(
         rows, c_hi = separating_rows(free, ref, inner, 1.0 - corridor)
         A_c = sparse.hstack([rows, sparse.csr_matrix((rows.shape[0], nu))])
 
-    # Feasibility first, by LPs on HiGHS (the constraints are linear): OSQP proves infeasibility
-    # only slowly (measured: 0.9 s at its iteration cap for L = 1000). A coarse relaxation first
-    # (every K-th step, :func:`_coarse_feasible`): when it is infeasible, so is the full problem.
-    if not _coarse_feasible(A, B, U, speed_fraction, L, start, goal, sparse.csr_matrix(A_c)[:, :nx], c_hi, Hz):
-        return None
-    A_eq = sparse.vstack([A_dyn, E0, EL], format="csr")
-    b_eq = np.concatenate([np.zeros(L * n), start, goal])
-    A_in = sparse.vstack([A_u, A_c], format="csr")
-    b_in = np.concatenate([u_hi, c_hi])
-    feas = linprog(np.zeros(N), A_ub=A_in, b_ub=b_in, A_eq=A_eq, b_eq=b_eq, bounds=(None, None), method="highs")
-    if feas.status != 0:
-        return None
-    if feasibility_only:
-        return True
-
     Acon = sparse.vstack([A_dyn, E0, EL, A_u, A_c], format="csc")
     lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
     hi = np.concatenate([np.zeros(L * n), start, goal, u_hi, c_hi])
-    solver = osqp.OSQP()
-    solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=40000, polishing=True,
-                 scaling=10)
-    res = solver.solve(raise_error=False)
-    if res.info.status_val not in (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE):
-        return None
+    solved = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
+
+    def run_osqp(max_iter: int):
+        solver = osqp.OSQP()
+        solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=max_iter,
+                     polishing=True, scaling=10)
+        return solver.solve(raise_error=False)
+
+    # OSQP solves a feasible instance in a few hundred iterations (measured: 4 ms for L = 250) but
+    # proves infeasibility only slowly (0.9 s at its cap for L = 1000). So: a short OSQP run first;
+    # if it does not solve, LPs on HiGHS decide feasibility (the constraints are linear), a coarse
+    # relaxation first (every K-th step, :func:`_coarse_feasible`: infeasible there means
+    # infeasible here), then the full one; only a feasible instance gets OSQP's full budget.
+    res = None if feasibility_only else run_osqp(QUICK_ITERATIONS)
+    if res is None or res.info.status_val not in solved:
+        if not _coarse_feasible(A, B, U, speed_fraction, L, start, goal, sparse.csr_matrix(A_c)[:, :nx], c_hi, Hz):
+            return None
+        A_eq = sparse.vstack([A_dyn, E0, EL], format="csr")
+        b_eq = np.concatenate([np.zeros(L * n), start, goal])
+        A_in = sparse.vstack([A_u, A_c], format="csr")
+        b_in = np.concatenate([u_hi, c_hi])
+        feas = linprog(np.zeros(N), A_ub=A_in, b_ub=b_in, A_eq=A_eq, b_eq=b_eq, bounds=(None, None), method="highs")
+        if feas.status != 0:
+            return None
+        if feasibility_only:
+            return True
+        res = run_osqp(40000)
+        if res.info.status_val not in solved:
+            return None
     z = np.asarray(res.x, dtype=float)
     if not np.all(np.isfinite(z)):
         return None
@@ -633,6 +641,8 @@ def nominal_trajectory(
     return Nominal(centers=x, inputs=u, reference=ref)
 
 
+#: OSQP iterations of the first, short run of the nominal QP.
+QUICK_ITERATIONS = 4000
 #: Steps of the coarse relaxation of the nominal's feasibility (about this many coarse steps).
 COARSE_STEPS = 40
 
