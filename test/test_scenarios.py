@@ -195,3 +195,23 @@ def test_reasons_name_one_cause(tmp_path):
     t = analyse_pair(sc, names.index("R3"), names.index("R4"), None)
     assert not t.exists and t.reason.startswith("no feasible nominal (input bound"), t.reason
     json.dumps(t.checks)  # the checks stay plain data for the file
+
+
+def test_grid16_regions_without_a_stay_provably_have_none():
+    # A robustly invariant S inside R must, at its point s* furthest along a direction d, be pushed back:
+    # d.(A - I) s* + h_W(d) <= h_{BU}(-d). When every point of R breaks this for one axis direction d
+    # (linear in s: check the vertices), no stay set exists in R. Plain numpy, from the model.
+    sc = load_scenario(REPO / "config" / "grid16.yaml")
+    A, B = sc.model.A, sc.model.B
+    loops = self_loops(sc)
+    Uv = sc.U.vertices
+    missing = [r for r in sc.regions if not loops[r.name].exists]
+    assert {r.name for r in missing} == {"R3", "R4", "R8", "R9", "R13", "R14"}
+    for r in missing:
+        V = r.polytope.vertices
+        proved = False
+        for d in np.vstack([np.eye(2), -np.eye(2)]):
+            push = float(np.max(-(Uv @ B.T) @ d))  # h_{BU}(-d)
+            need = (V @ (A - np.eye(2)).T) @ d + float(np.max(sc.W.vertices @ d))
+            proved |= bool(np.all(need > push))
+        assert proved, r.name
