@@ -153,10 +153,20 @@ def build_abstraction(scenario: Scenario, progress: Progress | None = None, *, w
     ScenarioError
         When Z cannot be kept at all (:func:`check_tube_shape`).
     """
-    from .parallel import run_pairs
+    from .parallel import default_workers, run_pairs
+    from .planner import started
 
     t_start = time.perf_counter()
     check_tube_shape(scenario)
+    local = 0 if (engine == "dask" or scheduler is not None) else (workers or default_workers())
+    with started(local):  # the planners' OMPL imports overlap the self-loops; none outlives the build
+        return _build(scenario, progress, workers, engine, scheduler, t_start)
+
+
+def _build(scenario: Scenario, progress: Progress | None, workers: int | None, engine: str, scheduler: str | None,
+           t_start: float) -> Abstraction:
+    from .parallel import run_pairs
+
     regions = scenario.regions
     N = len(regions)
     pairs = [(i, j) for i in range(N) for j in range(N) if i != j]

@@ -17,9 +17,10 @@ route is planned in its own child process:
 - a fork from the zygote costs a few milliseconds (measured: 4 ms with a small
   query), against about 140 ms for a fresh interpreter importing OMPL.
 
-The zygote is started once per process that plans (:func:`planner`) and kept
-for later builds; a process pool's workers take theirs from the parent
-(:func:`zygotes`, :func:`assign`), so they pay no OMPL import. From an ordinary
+A build starts its zygotes first (:class:`started`), so that their OMPL imports
+overlap its own set-up, and stops them when it ends; a process pool's workers
+take theirs from the parent (:func:`zygotes`, :func:`assign`). A lone call of
+:func:`planner` starts one that lives until :func:`close_all` or exit. From an ordinary
 process a zygote is a ``multiprocessing`` fork child. A Dask worker is a
 daemonic process, and ``multiprocessing`` refuses to start children there, so
 there the zygote is a separate interpreter (``python -m
@@ -106,6 +107,13 @@ class RoutePlanner:
         return payload
 
     def close(self) -> None:
+        # An explicit stop: other processes forked meanwhile may hold copies of the query pipe, so the
+        # zygote would not see its end.
+        if getattr(self, "_proc", None) is not None and os.getpid() == self._pid_owner:
+            try:
+                self._send.send(None)
+            except (OSError, BrokenPipeError, ValueError):
+                pass
         for conn in (getattr(self, "_send", None), getattr(self, "_recv", None)):
             if conn is not None:
                 try:
@@ -130,12 +138,10 @@ class RoutePlanner:
 
 
 def zygotes(n: int) -> list[RoutePlanner]:
-    """``n`` zygotes owned by this process, started when missing and kept for later builds.
+    """``n`` zygotes owned by this process, started when missing.
 
     A process pool's workers are forked after this call and each takes one
-    (:func:`assign`), so that no worker pays OMPL's import and a second build
-    pays nothing at all. Not for a daemonic process (a Dask worker plans with its
-    own zygote).
+    (:func:`assign`), so that no worker pays OMPL's import.
     """
     with _LOCK:
         _POOL[:] = [z for z in _POOL if z.alive()]
@@ -144,6 +150,32 @@ def zygotes(n: int) -> list[RoutePlanner]:
             atexit.register(z.close)
             _POOL.append(z)
         return _POOL[:n]
+
+
+def close_all() -> None:
+    """Stop every zygote this process started (a build does this when it ends)."""
+    with _LOCK:
+        for z in _POOL:
+            if z.alive():
+                z.close()
+        _POOL.clear()
+
+
+class started:
+    """``with started(n):`` -- ``n`` zygotes run for the duration of the block, then stop.
+
+    A build starts them first, so that their OMPL imports overlap its own set-up,
+    and stops them when it ends, so that no planner process outlives it.
+    """
+
+    def __init__(self, n: int) -> None:
+        self.n = n
+
+    def __enter__(self) -> list[RoutePlanner]:
+        return zygotes(self.n) if self.n > 0 else []
+
+    def __exit__(self, *exc) -> None:
+        close_all()
 
 
 def assign(z: RoutePlanner) -> None:
@@ -171,9 +203,12 @@ def _zygote(recv: Connection, send: Connection) -> None:  # pragma: no cover - r
 
     while True:
         try:
-            tag, job, level, settings, seed = recv.recv()
+            msg = recv.recv()
         except (EOFError, OSError):
             return
+        if msg is None:  # stop
+            return
+        tag, job, level, settings, seed = msg
         r, w = os.pipe()
         t0 = time.perf_counter()
         pid = os.fork()
@@ -209,8 +244,10 @@ def _zygote(recv: Connection, send: Connection) -> None:  # pragma: no cover - r
 def _drain_with_error(recv: Connection, send: Connection, message: str) -> None:  # pragma: no cover
     while True:
         try:
-            tag = recv.recv()[0]
-            send.send((tag, "error", message))
+            msg = recv.recv()
+            if msg is None:
+                return
+            send.send((msg[0], "error", message))
         except (EOFError, OSError):
             return
 
