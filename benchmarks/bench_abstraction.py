@@ -111,7 +111,8 @@ def scenarios_table(quick: bool) -> None:
                 reasons[key] = reasons.get(key, 0) + 1
         why = ", ".join(f"{v} {k}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])) or "-"
         rows.append((name, f"{sc.n}/{sc.m}", f"{ab.Z_vertices.shape[0]}", cores, f"{dt:.2f}",
-                     f"{pairs} of {len(ab.transitions)}", f"{stays} of {len(ab.self_loops)} ({inner} inner)", why, note))
+                     f"{pairs} of {len(ab.transitions)}", f"{stays} of {len(ab.self_loops)} ({inner} inner)", why,
+                     note))
     if not quick:
         sc = load_scenario(ROOT / "config" / "grid16.yaml")
         dt1, _ = _timed_build(sc, workers=1)

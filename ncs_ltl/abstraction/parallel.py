@@ -14,7 +14,7 @@ Engines:
   ``concurrent.futures.ProcessPoolExecutor`` with the ``fork`` start method, so
   the workers start in milliseconds with the scenario, its tube shape and its
   clearance grid already in memory (the parent builds them before forking), and
-  each with one of the parent's planner zygotes (kept across builds).
+  each with one of the planner zygotes the build started before forking.
 - ``engine="dask"``: Dask distributed. With ``scheduler`` (``tcp://host:8786``)
   the tasks go to that cluster; without, to a ``LocalCluster`` of ``workers``
   processes with one thread each, closed after the build. The scenario mapping
@@ -100,7 +100,7 @@ def run_pairs(scenario: Scenario, pairs: Sequence[tuple[int, int]],
 
         pair_context(scenario)  # built before the fork: the workers inherit it
         k = min(n_workers, len(tasks))
-        zygotes(k)  # one planner per worker, started (or kept from a previous build) by this process
+        zygotes(k)  # one planner per worker, already started by the build (planner.started)
         ctx = multiprocessing.get_context("fork")
         counter = ctx.Value("i", 0)
         with ProcessPoolExecutor(max_workers=k, mp_context=ctx, initializer=_init_worker,

@@ -44,7 +44,7 @@ from typing import Any
 from ..errors import SolverError
 
 _LOCK = threading.Lock()
-#: Zygotes owned by this process, kept across builds; the first is this process's own planner.
+#: Zygotes owned by this process (a build stops them when it ends); the first is this process's own planner.
 _POOL: "list[RoutePlanner]" = []
 #: In a pool worker: the parent's zygote handed to it (:func:`assign`), with the worker's pid.
 _ASSIGNED: "tuple[int, RoutePlanner] | None" = None

@@ -17,10 +17,10 @@ time-bounded planner is not reproducible. Every route (each clearance level of
 each pair) is therefore planned in its own child process forked from a clean
 zygote, seeded from the scenario's seed and the pair alone
 (:mod:`~ncs_ltl.abstraction.planner`), with planners bounded by iterations
-(:data:`ATTEMPTS`; the straight segment when it is clear needs no planner), exact motion checks (a segment-versus-polytope test instead
-of sampling) and ``PathSimplifier.simplifyMax``. So a route never depends on
-which other routes the same process planned, and the file is the same for any
-number of workers.
+(:data:`ATTEMPTS`; the straight segment when it is clear needs no planner),
+exact motion checks (a segment-versus-polytope test instead of sampling) and
+``PathSimplifier.simplifyMax``. So a route never depends on which other routes
+the same process planned, and the file is the same for any number of workers.
 
 Routes in clutter. The clearance levels of a pair are tried in turn (80 % of the
 grid's bottleneck less half a cell, half of it, then 0); at each level OMPL is tried
