@@ -33,3 +33,7 @@ class ControlError(NcsLtlError, ValueError):
 
 class ResourceLimitError(NcsLtlError, ValueError):
     """A run or a file would exceed a resource limit of :mod:`ncs_ltl.limits` (memory, steps, sizes)."""
+
+
+class ClusterError(NcsLtlError, RuntimeError):
+    """Parallel work cannot run as asked: a bad worker count, a Dask scheduler that does not answer."""

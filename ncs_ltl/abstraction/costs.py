@@ -152,7 +152,7 @@ def attach_costs(scenario, transitions: dict, loops: dict) -> tuple[dict, dict]:
     """The build's transitions and self-loops with ``transmissions_lower_bound`` filled in.
 
     Transitions: :func:`transition_lower_bound` on their tubes; missing ones
-    get None. Self-loops: ``1 / region_silence`` (sends per step of the stay);
+    get None. Self-loops: ``1 / region_silence`` of the stay set (the region, or its inner set) (sends per step of the stay);
     missing ones get None. ``H`` is ``scenario.horizon``.
     """
     H = int(scenario.horizon)
@@ -167,7 +167,11 @@ def attach_costs(scenario, transitions: dict, loops: dict) -> tuple[dict, dict]:
     for name, loop in loops.items():
         cost = None
         if loop.exists:
-            R: Polytope = scenario.region(name).polytope
-            cost = 1.0 / region_silence(R.H, R.b, disturbance_reach_support(A, scenario.W, R.H, H))
+            if loop.inner:  # the stay keeps the inner set S = center + eps Z (abstraction/invariance.py)
+                Hs, bs = Hz, loop.eps + Hz @ loop.center
+            else:
+                R: Polytope = scenario.region(name).polytope
+                Hs, bs = R.H, R.b
+            cost = 1.0 / region_silence(Hs, bs, disturbance_reach_support(A, scenario.W, Hs, H))
         out_l[name] = dataclasses.replace(loop, transmissions_lower_bound=cost)
     return out_t, out_l

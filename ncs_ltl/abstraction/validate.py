@@ -46,7 +46,7 @@ from .. import limits
 from ..errors import AbstractionError, ScenarioError
 from ..safeio import is_number, number_array
 
-FORMAT = "ncs_ltl.abstraction/1"
+FORMAT = "ncs_ltl.abstraction/2"
 
 
 # ---------------------------------------------------------------- the schema
@@ -135,6 +135,8 @@ SELF_LOOP: dict[str, Spec] = {
     "vertices": array("q", "n"),
     "vertex_inputs": array("q", "m"),
     "transmissions_lower_bound": number(nullable=True),  # sends per step of a stay (null when missing)
+    "center": array("n", nullable=True),  # an inner stay set center + eps Z (both null: the region itself)
+    "eps": number(nullable=True),
 }
 
 #: The abstraction file, field by field (in the order dimensions are bound: the model first).
@@ -145,6 +147,7 @@ SCHEMA: dict[str, Spec] = {
     "scenario": mapping(),
     "model": obj({"A": array("n", "n"), "B": array("n", "m")}),
     "Z_vertices": array("p", "n"),
+    "Z": obj({"H": array("zq", "n"), "b": array("zq")}, nullable=True),  # the tube shape used (null: hand-built)
     "states": Spec("names"),
     "labels": Spec("name_map"),
     "init": text(),
@@ -327,14 +330,18 @@ def _consistency(doc: dict[str, Any]) -> None:
             raise _Invalid(f"self_loops[{i}]", "an existing self-loop needs the region's vertices and no reason")
         if not s["exists"] and not s["reason"]:
             raise _Invalid(f"self_loops[{i}]", "a missing self-loop needs a reason")
+        if (s["center"] is None) != (s["eps"] is None) or (s["eps"] is not None and not s["eps"] > 0):
+            raise _Invalid(f"self_loops[{i}]", "center and eps go together (an inner stay set), with eps > 0")
 
 
 def check_document(doc: Any) -> None:
     """Steps 1 to 3 of the module docstring: schema, consistency, the stored scenario (one-line AbstractionError)."""
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         got = doc.get("format") if isinstance(doc, dict) else None
+        old = isinstance(got, str) and got.startswith("ncs_ltl.abstraction/")
         raise AbstractionError(f"not an abstraction file (format is {'missing' if got is None else repr(got)[:48]}, "
-                               f"not {FORMAT!r})")
+                               f"not {FORMAT!r})" + ("; an older format: rebuild it with 'ncs-ltl abstract'" if old
+                                                     else ""))
     try:
         checked = _check_object(SCHEMA, doc, "", {})
         _consistency(checked)
