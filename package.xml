@@ -30,8 +30,8 @@
   <!-- A pip rule in rosdep/python.yaml; it brings mcap (and mcap's zstandard) with it. -->
   <exec_depend>mcap-ros2-support</exec_depend>
   <!-- No rosdep key exists for these (none for osqp, ompl's Python bindings, spottl, mcap, zstandard,
-       highspy or foxglove-sdk): install them with pip, as the README says:
-         pip install 'osqp>=1.0,<2' 'ompl>=2.0,<3' 'spottl>=2.13,<2.14' 'highspy>=1.16,<2' 'mcap>=1.2,<2' 'zstandard>=0.21,<1' 'foxglove-sdk>=0.30,<0.31'
+       highspy, foxglove-sdk or dask): install them with pip, as the README says:
+         pip install 'osqp>=1.0,<2' 'ompl>=2.0,<3' 'spottl>=2.13,<2.14' 'highspy>=1.16,<2' 'mcap>=1.2,<2' 'zstandard>=0.21,<1' 'foxglove-sdk>=0.30,<0.31' 'dask>=2024.1,<2027' 'distributed>=2024.1,<2027'
        They are deliberately not listed as exec_depend, so that rosdep resolves this file. -->
 
   <test_depend>python3-pytest</test_depend>

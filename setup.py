@@ -22,7 +22,8 @@ CORE = [
     "PyYAML>=6,<7",
     "tqdm>=4.66,<5",
     "foxglove-sdk>=0.30,<0.31",  # ros/live.py: ncs-ltl simulate --foxglove (WebSocket server; no rclpy)
-    "dask[distributed]>=2024.1,<2027",  # abstraction/parallel.py: pairs on a Dask cluster (--engine dask, --scheduler)
+    "dask>=2024.1,<2027",  # abstraction/parallel.py: pairs on a Dask cluster (--engine dask, --scheduler)
+    "distributed>=2024.1,<2027",  # dask's scheduler and workers (imported directly)
 ]
 # From PyPI wheels; in a ROS 2 Jazzy install these come from the distro instead (package.xml).
 ROS = ["ros-jazzy-rclpy[fastrtps]>=7.1,<8", "ros-jazzy-common-interfaces>=5.3,<6"]

@@ -305,7 +305,8 @@ def abstraction_cases(base_doc: dict, seed: int = SEED) -> list[Case]:
 
     # --- what the issue found
     doc("no_format", lambda d: d.pop("format"), needle="format")
-    doc("format_2", lambda d: d.update(format="ncs_ltl.abstraction/2"), needle="format")
+    doc("format_next", lambda d: d.update(format="ncs_ltl.abstraction/3"), needle="format")  # a future version
+    doc("format_1", lambda d: d.update(format="ncs_ltl.abstraction/1"), needle="older format")  # rebuild it
     doc("seed_text", lambda d: d.update(seed="abc"), needle="seed")
     doc("exists_text", lambda d: t0(d).update(exists="false"), needle="exists")
     doc("eps_x10", lambda d: s0(d).update(eps=[10 * e for e in s0(d)["eps"]]), UNCERTIFIED, "vertex_map")

@@ -170,11 +170,18 @@ def test_optimized_packets_switch_safely_too(paper_scenario, paper_abstraction, 
 
 
 # ---------------------------------------------------------------- refusals
+def heading_at(sc, ab, first_plan, k):
+    """The region the robot is heading to when a request is decided at step ``k`` (a probe request says)."""
+    probe = SwitchingController.from_plan(ab, first_plan, 10, scenario=sc)
+    probe.packet(0, sc.x0)
+    return probe.request(PHI2, k).start
+
+
 BAD = [
     ("p1 & (", "does not parse"),
     ("G F p9", "unknown proposition"),
     ("F G p1 & F G p2", "unsatisfiable"),
-    ("G p1", "no plan"),  # the robot is heading to R3 (p3): no word from there satisfies it
+    ("G <another region>", "no plan"),  # 'always in a region' the robot is not heading to: no word from there
     ("F p3 & X p4", "not stutter-invariant"),
     ("", "empty"),
     (None, "must be a string"),
@@ -190,6 +197,9 @@ def test_bad_formulas_are_refused_with_a_one_line_reason(paper_scenario, paper_a
     x = paper_scenario.x0
     ctrl.packet(0, x)
     k = 500
+    if formula == "G <another region>":
+        h = heading_at(paper_scenario, paper_abstraction, phi1_plan, k)
+        formula = "G " + next(paper_abstraction.labels[r] for r in paper_abstraction.states if r != h)
     rec = ctrl.request(formula, k)
     assert not rec.accepted and reason in rec.reason and "\n" not in rec.reason
     assert ctrl.pending is None and len(ctrl.segments) == 1
@@ -321,9 +331,10 @@ def test_switch_records_round_trip_and_malformed_ones_are_one_line(switched_runs
 
 def test_an_inconsistent_history_is_refused(paper_scenario, paper_abstraction, phi1_plan, switched_runs):
     recs = switched_runs[("uniform", 0)].switches
+    elsewhere = next(r for r in paper_abstraction.states if r != recs[0].start)
     with pytest.raises(ControlError, match="heading to"):
         SwitchingController.from_plan(paper_abstraction, phi1_plan, 10, scenario=paper_scenario,
-                                      history=[dataclasses.replace(recs[0], start="R1")])
+                                      history=[dataclasses.replace(recs[0], start=elsewhere)])
     with pytest.raises(ControlError, match="before the previous one"):
         SwitchingController.from_plan(paper_abstraction, phi1_plan, 10, scenario=paper_scenario,
                                       history=[dataclasses.replace(recs[0], took_over=None),
@@ -402,16 +413,19 @@ def test_cli_switch_errors_are_one_line(paper_abstraction_path, paper_example_pa
 def test_a_given_plan_is_checked_and_followed(paper_scenario, paper_abstraction, phi1_plan, switched_runs):
     sc, ab = paper_scenario, paper_abstraction
     r = switched_runs[("uniform", 0)]
-    rec = r.switches[0]  # decided at 500, heading to R3
-    good = plan(ab, PHI2, "hops", start=rec.start)
-    for given, why in [((("R1",), ("R2", "R3")), "heading to R3"),
-                       (((), ("R3", "R4")), "does not satisfy"),
-                       (((), ("R3", "R9")), "not a state"),
+    rec = r.switches[0]  # decided at 500
+    h = rec.start  # the region the robot is heading to then
+    good = plan(ab, PHI2, "hops", start=h)
+    wrong = next(x for x in ab.states if x != h)
+    lacking = next(x for x in ab.states if x not in (h, "R2", "R3"))  # a lap without R2 or without R3
+    for given, why in [(((wrong,), ("R2", "R3")), f"heading to {h}"),
+                       (((), (h, lacking)), "does not satisfy"),
+                       (((), (h, "R9")), "not a state"),
                        (((), ()), "cycle is empty"),
-                       ("R3 R2", "expected (prefix, cycle)")]:
+                       (f"{h} R2", "expected (prefix, cycle)")]:
         ctrl = SwitchingController.from_plan(ab, phi1_plan, 10, scenario=sc)
-        got = ctrl.request(PHI2, rec.step, plan=given)  # at step 500 the robot is heading to R3
-        assert got.start == rec.start == "R3"
+        got = ctrl.request(PHI2, rec.step, plan=given)
+        assert got.start == h
         assert not got.accepted and why in got.reason and "\n" not in got.reason, (given, got.reason)
         assert ctrl.pending is None
     run = simulate(sc, ab, phi1_plan, STEPS, "uniform", 0, switches=[(500, PHI2, (good.prefix, good.cycle))])
