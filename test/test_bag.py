@@ -11,7 +11,7 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
+import time
 from pathlib import Path
 
 import numpy as np
@@ -23,64 +23,74 @@ from ncs_ltl.ros.bag import BagError, BagWriter, load_run, message_definition, r
 
 ROOT = Path(__file__).resolve().parents[1]
 PERIOD_NS = 50_000_000  # h = 0.05 s
+RUN, PLANT, CTL = "0123456789abcdef", "fedcba9876543210", "00112233aabbccdd"
+BAG_TOPIC = {t: "/" + t for t in M.TOPICS}  # what the recorder writes in the root namespace
 
 
-def _header(k: int, seq: int) -> dict:
+def _header(k: int) -> dict:
     t = k * PERIOD_NS
-    return {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": f"seq={seq}"}
+    return {"stamp": {"sec": t // 10**9, "nanosec": t % 10**9}, "frame_id": M.FRAME_ID}
 
 
-def state_dict(k: int, seq: int, x, u=()) -> dict:
-    return {"header": _header(k, seq), "name": [f"x{i + 1}" for i in range(len(x))], "position": list(x),
-            "velocity": [], "effort": list(u)}
+def state_dict(k: int, x, u=(), run: str = RUN, plant: str = PLANT) -> dict:
+    return {"header": _header(k), "name": [f"run_{run}/plant_{plant}/x{i + 1}" for i in range(len(x))],
+            "position": list(x), "velocity": [], "effort": list(u)}
 
 
-def packet_dict(k: int, seq: int, inputs) -> dict:
+def packet_dict(k: int, inputs, run: str = RUN, ctl: str = CTL) -> dict:
     pts = []
     for l, u in enumerate(inputs):
         t = l * PERIOD_NS
         pts.append({"positions": [], "velocities": [], "accelerations": [], "effort": list(u),
                     "time_from_start": {"sec": t // 10**9, "nanosec": t % 10**9}})
-    return {"header": _header(k, seq), "joint_names": ["u1", "u2"], "points": pts}
+    return {"header": _header(k), "joint_names": [f"run_{run}/ctl_{ctl}/u{i + 1}" for i in range(len(inputs[0]))],
+            "points": pts}
 
 
-def info_dict(node: str, event: str, seq: int, values: dict) -> dict:
+def info_dict(node: str, event: str, values: dict, instance: str = "") -> dict:
     import json
 
-    return {"header": _header(0, seq), "status": [{
-        "level": 0, "name": f"ncs_ltl/{node}", "message": event, "hardware_id": "",
+    return {"header": _header(0), "status": [{
+        "level": 0, "name": f"ncs_ltl/{node}", "message": event, "hardware_id": instance,
         "values": [{"key": k, "value": v if isinstance(v, str) else json.dumps(v)} for k, v in values.items()]}]}
 
 
 def _writer(path: Path, **kw) -> BagWriter:
     w = BagWriter(path, **kw)
     for topic, spec in M.TOPICS.items():
-        w.add_topic(topic, spec.type_name, [M.qos_dict(topic)])
+        w.add_topic(BAG_TOPIC[topic], spec.type_name, [M.qos_dict(topic)])
     return w
 
 
 @pytest.fixture()
 def small_run(tmp_path):
-    """A synthetic 12-step run: transmissions at 0, 4, 8 (8 sent twice), packets of 4 inputs."""
+    """A synthetic 12-step run: transmissions at 0, 4, 8 (8 sent twice), packets of 4 inputs; foreign traffic."""
     rng = np.random.default_rng(3)
     X = rng.normal(size=(13, 2))
     U = rng.uniform(-6, 6, size=(12, 2))
     path = tmp_path / "run"
+    info = BAG_TOPIC[M.TOPIC_RUN_INFO]
     with _writer(path, chunk_size=512) as w:  # several chunks, so that a cut can fall between them
-        w.write(M.TOPIC_RUN_INFO, info_dict("plant", "start", 0, {"period_ns": PERIOD_NS, "steps": 12}), 1)
-        seq = 0
+        w.write(info, info_dict("plant", "waiting", {"run_id": RUN, "period_ns": PERIOD_NS, "steps": 12}, PLANT), 1)
+        w.write(info, info_dict("plant", "start", {"run_id": RUN, "period_ns": PERIOD_NS, "steps": 12,
+                                                   "controller": CTL}, PLANT), 2)
         t = 10
         for k in range(13):
             if k in (0, 4, 8):
                 for _ in range(2 if k == 8 else 1):
-                    w.write(M.TOPIC_STATE, state_dict(k, seq, X[k]), t)
-                    seq += 1
+                    w.write(BAG_TOPIC[M.TOPIC_STATE], state_dict(k, X[k]), t)
                     t += 1
-                w.write(M.TOPIC_PACKET, packet_dict(k, k // 4, U[k:k + 4]), t)
+                w.write(BAG_TOPIC[M.TOPIC_PACKET], packet_dict(k, U[k:k + 4]), t)
                 t += 1
-            w.write(M.TOPIC_GROUND_TRUTH, state_dict(k, k, X[k], U[k] if k < 12 else ()), t)
+                # foreign: another run's state, an impostor controller answering this run, an unbound packet
+                w.write(BAG_TOPIC[M.TOPIC_STATE], state_dict(k, X[k] + 1, run="aaaaaaaaaaaaaaaa"), t)
+                w.write(BAG_TOPIC[M.TOPIC_PACKET], packet_dict(k, U[k:k + 4] * 0.5, ctl="bbbbbbbbbbbbbbbb"), t)
+                w.write(BAG_TOPIC[M.TOPIC_PACKET], {**packet_dict(k, U[k:k + 4]), "joint_names": ["u1", "u2"]}, t)
+                t += 1
+            w.write(BAG_TOPIC[M.TOPIC_GROUND_TRUTH], state_dict(k, X[k], U[k] if k < 12 else ()), t)
             t += 1
-        w.write(M.TOPIC_RUN_INFO, info_dict("plant", "done", 1, {"counters": {"states_sent": 4}}), t)
+        w.write(info, info_dict("plant", "done", {"run_id": RUN, "counters": {"states_sent": 4}}, PLANT), t)
+        w.write(info, info_dict("plant", "done", {"run_id": "aaaaaaaaaaaaaaaa"}, "cccccccccccccccc"), t)
     return path, X, U
 
 
@@ -88,7 +98,8 @@ def test_round_trip_is_exact(small_run):
     path, X, U = small_run
     run = load_run(path)
     assert not run.bag.truncated
-    assert run.period_ns == PERIOD_NS
+    assert run.period_ns == PERIOD_NS and run.run_id == RUN
+    assert run.plant_instances == (PLANT,) and run.controller_instances == (CTL,)
     assert run.comm_steps.tolist() == [0, 4, 8]
     assert run.transmissions == 3 and run.resends == 1 and len(run.states) == 4
     Xr, Ur = run.trajectory()
@@ -99,7 +110,14 @@ def test_round_trip_is_exact(small_run):
     np.testing.assert_array_equal(pk[4].inputs, U[4:8])
     assert pk[4].next_comm_step == 8
     assert run.info("plant", "done")["counters"]["states_sent"] == 4
-    assert all(v == 0 for v in run.undecodable.values())
+    # the foreign messages are set apart, per source, and never taken for the run's
+    assert run.foreign == {
+        "run aaaaaaaaaaaaaaaa plant fedcba9876543210": {M.TOPIC_STATE: 3},
+        f"run {RUN} controller bbbbbbbbbbbbbbbb (controller it never paired with)": {M.TOPIC_PACKET: 3},
+        M.UNBOUND: {M.TOPIC_PACKET: 3},
+        "plant cccccccccccccccc (run aaaaaaaaaaaaaaaa)": {M.TOPIC_RUN_INFO: 1},
+    }
+    assert len(run.foreign_packets) == 3 and all(p.binding.controller == "bbbbbbbbbbbbbbbb" for p in run.foreign_packets)
 
 
 def test_rosbag2_layout_and_metadata(small_run):
@@ -108,14 +126,14 @@ def test_rosbag2_layout_and_metadata(small_run):
     assert meta["storage_identifier"] == "mcap" and meta["version"] == 9
     assert meta["relative_file_paths"] == ["run_0.mcap"] and (path / "run_0.mcap").is_file()
     counts = {t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]}
-    assert counts == {M.TOPIC_STATE: 4, M.TOPIC_PACKET: 3, M.TOPIC_GROUND_TRUTH: 13, M.TOPIC_RUN_INFO: 2}
-    assert meta["message_count"] == 22
+    assert counts == {"/ncs/state": 7, "/ncs/packet": 9, "/ncs/ground_truth": 13, "/ncs/run_info": 4}
+    assert meta["message_count"] == 33
     for t in meta["topics_with_message_count"]:
         tm = t["topic_metadata"]
         assert tm["serialization_format"] == "cdr"
-        assert tm["type"] == M.TOPICS[tm["name"]].type_name
+        assert tm["type"] == M.TOPICS[M.role_of(tm["name"])].type_name
         assert tm["offered_qos_profiles"][0]["reliability"] == "reliable"
-        assert tm["offered_qos_profiles"][0]["depth"] == M.TOPICS[tm["name"]].depth
+        assert tm["offered_qos_profiles"][0]["depth"] == M.TOPICS[M.role_of(tm["name"])].depth
         assert tm["type_description_hash"].startswith("RIHS01_")
 
 
@@ -129,10 +147,10 @@ def test_other_mcap_readers_open_it(small_run):
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == "ros2"
         summary = reader.get_summary()
-        assert summary.statistics.message_count == 22
+        assert summary.statistics.message_count == 33
         assert {s.encoding for s in summary.schemas.values()} == {"ros2msg"}
         assert {c.message_encoding for c in summary.channels.values()} == {"cdr"}
-        gt = [m for _, c, _, m in reader.iter_decoded_messages(topics=[M.TOPIC_GROUND_TRUTH])]
+        gt = [m for _, c, _, m in reader.iter_decoded_messages(topics=["/ncs/ground_truth"])]
     np.testing.assert_array_equal(np.array([m.position for m in gt]), X)
 
 
@@ -145,55 +163,55 @@ def test_schema_is_the_complete_ros2msg_definition():
     assert "JointTrajectoryPoint[] points" in blocks[0]
 
 
-_KILLED_WRITER = textwrap.dedent("""
-    import sys, time
-    sys.path.insert(0, {root!r})
-    from ncs_ltl.ros import messages as M
-    from ncs_ltl.ros.bag import BagWriter
-    w = BagWriter({path!r}, chunk_size=1 << 30)
-    w.add_topic(M.TOPIC_GROUND_TRUTH, M.TYPE_STATE)
+def _writer_until_killed(path: Path, report_fd: int, seed: int) -> None:
+    """In a forked child: write ground truth for ever, committing at random points and saying so on a pipe."""
+    rng = np.random.default_rng(seed)
+    w = BagWriter(path, chunk_size=int(rng.integers(600, 20000)))
+    w.add_topic("/ncs/ground_truth", M.TYPE_STATE)
     k = 0
     while True:
-        t = k * 50_000_000
-        w.write(M.TOPIC_GROUND_TRUTH, {{"header": {{"stamp": {{"sec": t // 10**9, "nanosec": t % 10**9}},
-                                                 "frame_id": f"seq={{k}}"}}, "position": [float(k), -float(k)]}},
-                1000 + k)
+        w.write("/ncs/ground_truth", state_dict(k, [float(k), -float(k)], [0.5, 0.5]), 1000 + k)
         k += 1
-        if k % 50 == 0 and k <= 300:
+        if rng.random() < 0.05:
             w.flush()
-            print("flushed", k, flush=True)
-        if k == 300:
-            print("written", k, flush=True)
-        if k > 330:
-            time.sleep(60)  # unflushed messages sit in the open chunk when the kill comes
-""")
+            os.write(report_fd, f"{k}\n".encode())
 
 
-def test_bag_of_a_killed_writer_reads_up_to_its_last_complete_chunk(tmp_path):
-    path = tmp_path / "crash"
-    code = _KILLED_WRITER.format(root=str(ROOT), path=str(path))
-    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True, cwd=ROOT)
-    try:
-        flushed = 0
-        for line in proc.stdout:
-            word, n = line.split()
-            if word == "flushed":
-                flushed = int(n)
-            if word == "written":
+def test_a_writer_killed_at_10_random_moments_leaves_a_bag_a_plain_mcap_reader_reads(tmp_path):
+    """kill -9 at random moments: ``mcap.reader.make_reader(f).iter_messages()`` reads every committed message."""
+    from mcap.reader import make_reader
+
+    rng = np.random.default_rng(11)
+    for trial in range(10):
+        path = tmp_path / f"crash{trial}"
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the writer: pure Python and mcap, no ROS
+            try:
+                os.close(r)
+                _writer_until_killed(path, w, trial)
+            finally:
+                os._exit(1)
+        os.close(w)
+        time.sleep(float(rng.uniform(0.05, 0.6)))
+        os.kill(pid, signal.SIGKILL)
+        os.waitpid(pid, 0)
+        reports = b""
+        while True:
+            chunk = os.read(r, 65536)
+            if not chunk:
                 break
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    assert proc.returncode == -signal.SIGKILL and flushed == 300
-    assert (path / "metadata.yaml").is_file()  # the layout exists from the start
-    bag = read_bag(path)
-    assert bag.truncated
-    gt = [M.state_from_msg(m, PERIOD_NS) for m in bag.decoded(M.TOPIC_GROUND_TRUTH)]
-    assert [g.k for g in gt] == list(range(300))  # every flushed chunk, nothing of the open one
-    assert all(g.x.tolist() == [float(g.k), -float(g.k)] for g in gt)
+            reports += chunk
+        os.close(r)
+        committed = int(reports.split()[-1]) if reports.split() else 0
+        with open(path / f"crash{trial}_0.mcap", "rb") as f:
+            msgs = list(make_reader(f).iter_messages())
+        got = [m.log_time - 1000 for _, _, m in msgs]
+        assert got == list(range(len(got))), trial                # a prefix, in order, nothing garbled
+        assert len(got) >= committed, (trial, len(got), committed)  # every commit before the kill is there
+        bag = read_bag(path)
+        assert bag.truncated and len(bag.messages) == len(got)     # the package's own reader agrees
+        assert (path / "metadata.yaml").is_file()                 # the layout exists from the start
 
 
 def test_a_bag_cut_anywhere_reads_a_prefix(small_run, tmp_path):
@@ -215,9 +233,9 @@ def test_chunked_writer_keeps_every_message(tmp_path):
     path = tmp_path / "many"
     with _writer(path, chunk_size=2048) as w:
         for k in range(500):
-            w.write(M.TOPIC_GROUND_TRUTH, state_dict(k, k, [k * 0.5, 1.0]), 10 + k)
+            w.write("/ncs/ground_truth", state_dict(k, [k * 0.5, 1.0]), 10 + k)
     bag = read_bag(path)
-    ks = [M.state_from_msg(m, PERIOD_NS).k for m in bag.decoded(M.TOPIC_GROUND_TRUTH)]
+    ks = [M.state_from_msg(m, PERIOD_NS).k for m in bag.decoded("/ncs/ground_truth")]
     assert ks == list(range(500)) and not bag.truncated
 
 

@@ -97,13 +97,20 @@ def test_networked_run_equals_offline_and_replays_the_same(graph, tmp_path, pape
     assert rep.lower_bound <= rep.transmissions and rep.tube_exits == 0 and rep.accepted is True
     assert sum(rep.l_star_histogram.values()) == sim.transmissions
 
-    # Replay the bag and record it again: the same traffic.
+    # The bag's log times are sim time: the recorder's reception time on the plant's clock (t_k = k h), so a
+    # ground truth is logged at its step or later (never before the previous one; a burst of lockstep steps
+    # may wait in the recorder's queue), and the bag spans [0, t_N], not the wall clock.
+    logs = [m.log_time for m in run.bag.on("/ncs/ground_truth")]
+    lag = np.array([(t - g.k * P_NS) / P_NS for t, g in zip(logs, run.ground_truth)])
+    assert logs == sorted(logs) and 0 <= logs[0] and logs[-1] <= (steps + 20) * P_NS and lag.min() >= -1
+
+    # Replay the bag (with its clock) and record it again: the same traffic.
     bag2 = tmp_path / "replayed_bag"
-    graph.start("recorder2", "recorder", bag=bag2)
-    graph.start("replay", "replay", str(bag), "--rate", "2", wait_for_subscribers=1)
+    graph.start("recorder2", "recorder", bag=bag2, use_sim_time=True)
+    graph.start("replay", "replay", str(bag), "--rate", "40", wait_for_subscribers=1)
     graph.expect_ok("replay", "recorder2")
     again = load_run(bag2)
-    for topic in (M.TOPIC_STATE, M.TOPIC_PACKET, M.TOPIC_GROUND_TRUTH):
+    for topic in ("/ncs/state", "/ncs/packet", "/ncs/ground_truth"):
         assert again.bag.count(topic) == run.bag.count(topic), topic
     assert again.comm_steps.tolist() == run.comm_steps.tolist()
     np.testing.assert_array_equal(again.trajectory()[0], X)
@@ -111,12 +118,16 @@ def test_networked_run_equals_offline_and_replays_the_same(graph, tmp_path, pape
 
 
 class Injector:
-    """Publishes faulty copies of the real traffic from the test process (its own private Context)."""
+    """Publishes faulty copies of the real traffic from the test process (its own private Context).
 
-    STATE_FAULTS = ("malformed", "nonfinite", "stale", "duplicate", "future", "seq_back")
-    PACKET_FAULTS = ("malformed", "nonfinite", "outside_U", "stale", "duplicate", "future")
+    The copies keep the run's binding (an attacker on the domain can copy it; only a key stops that):
+    what the plant and the controller do with invalid messages of their own run.
+    """
 
-    def __init__(self, domain: int, n_faults: int):
+    STATE_FAULTS = ("malformed", "nonfinite", "stale", "future", "foreign")
+    PACKET_FAULTS = ("malformed", "nonfinite", "outside_U", "stale", "duplicate", "future", "foreign")
+
+    def __init__(self, domain: int, n_faults: int, stand_in_recorder: bool = True):
         from rclpy.context import Context
         from rclpy.executors import SingleThreadedExecutor
 
@@ -128,26 +139,25 @@ class Injector:
         self.n_faults = n_faults
         self.injected = {"state": [], "packet": []}
         self.truth: list = []
-        self._seen: set[tuple[str, int, int]] = set()  # real (topic, k, seq) already faked once
+        self._seen: set[tuple[str, int]] = set()  # real (topic, k) already faked once
         self.state_pub = self.node.create_publisher(M.message_class(M.TYPE_STATE), M.TOPIC_STATE,
-                                                    M.qos_profile(M.TOPIC_STATE))
+                                                    M.writer_qos(M.TOPIC_STATE))
         self.packet_pub = self.node.create_publisher(M.message_class(M.TYPE_PACKET), M.TOPIC_PACKET,
-                                                     M.qos_profile(M.TOPIC_PACKET))
+                                                     M.writer_qos(M.TOPIC_PACKET))
         self.node.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_STATE, self.on_state,
                                       M.qos_profile(M.TOPIC_STATE))
         self.node.create_subscription(M.message_class(M.TYPE_PACKET), M.TOPIC_PACKET, self.on_packet,
                                       M.qos_profile(M.TOPIC_PACKET))
-        self.node.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_GROUND_TRUTH,
-                                      lambda m: self.truth.append(M.state_from_msg(m, P_NS)),
-                                      M.qos_profile(M.TOPIC_GROUND_TRUTH))
+        self.node.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_GROUND_TRUTH, self.on_truth,
+                                      M.qos_profile(M.TOPIC_GROUND_TRUTH, history=True))
         self.done: dict[str, dict] = {}  # node -> the counters of its 'done' announcement
+        self.run_id = ""
         self.node.create_subscription(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO, self.on_info,
                                       M.qos_profile(M.TOPIC_RUN_INFO))
-        # It stands in for the recorder: the plant then starts only once the injector hears every topic.
-        from ncs_ltl.ros.common import Announcer
-
-        self.announcer = Announcer(self.node, "recorder")
-        self._subs = {s.topic_name: s for s in self.node.subscriptions}
+        self.info_pub = self.node.create_publisher(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO,
+                                                   M.writer_qos(M.TOPIC_RUN_INFO))
+        self.stand_in = stand_in_recorder
+        self._subs = {s.topic_name.lstrip("/"): s for s in self.node.subscriptions}
         self._announced = False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
@@ -156,23 +166,34 @@ class Injector:
     def _spin(self) -> None:
         while not self._stop.is_set():
             subs = self._subs  # its own state and packet publishers count once each
-            if not self._announced and subs[M.TOPIC_STATE].get_publisher_count() >= 2 \
+            if self.stand_in and self.run_id and not self._announced \
+                    and subs[M.TOPIC_STATE].get_publisher_count() >= 2 \
                     and subs[M.TOPIC_PACKET].get_publisher_count() >= 2 \
                     and subs[M.TOPIC_GROUND_TRUTH].get_publisher_count() >= 1:
-                self.announcer.announce("ready", {"matched": True})
+                # It stands in for the recorder: the plant then starts only once the injector hears every topic.
+                self.info_pub.publish(M.info_to_msg("recorder", "ready", {"run_id": self.run_id, "matched": True},
+                                                    0, "1234567812345678"))
                 self._announced = True
             self.executor.spin_once(timeout_sec=0.01)
 
     def on_info(self, msg) -> None:
         node, event, values = M.info_from_msg(msg)
-        if event == "done":
+        if node == "plant" and event == "waiting" and not self.run_id:
+            self.run_id = values["run_id"]
+        if event == "done" and values.get("run_id") == self.run_id:
             self.done[node] = values.get("counters", {})
 
-    def _first_time(self, kind: str, k: int, seq: int) -> bool:
-        """Real messages only, once each (the injector also hears its own faults, duplicates included)."""
-        if seq >= 9_000_000 or (kind, k, seq) in self._seen or len(self.injected[kind]) >= self.n_faults:
+    def on_truth(self, msg) -> None:
+        g = M.state_from_msg(msg, P_NS)
+        if g.binding is not None and g.binding.run == self.run_id:
+            self.truth.append(g)
+
+    def _first_time(self, kind: str, k: int, binding) -> bool:
+        """Real messages only, once each (the injector also hears its own faults)."""
+        if binding is None or binding.run != self.run_id or (kind, k) in self._seen \
+                or len(self.injected[kind]) >= self.n_faults:
             return False
-        self._seen.add((kind, k, seq))
+        self._seen.add((kind, k))
         return True
 
     def _publish(self, pub, msg, kind: str, fault: str) -> None:
@@ -184,26 +205,22 @@ class Injector:
             st = M.state_from_msg(msg, P_NS, 2)
         except M.MessageError:
             return
-        if not self._first_time("state", st.k, st.seq):
+        if not self._first_time("state", st.k, st.binding):
             return
         fault = self.STATE_FAULTS[len(self.injected["state"]) % len(self.STATE_FAULTS)]
-        x = st.x
+        x, b = st.x, st.binding
         if fault == "malformed":
-            bad = M.state_to_msg(st.k, 99_990_000 + st.seq, np.append(x, 1.0), P_NS)
+            bad = M.state_to_msg(st.k, np.append(x, 1.0), P_NS, b)
         elif fault == "nonfinite":
-            bad = M.state_to_msg(st.k, 99_990_000 + st.seq, np.array([np.nan, x[1]]), P_NS)
+            bad = M.state_to_msg(st.k, np.array([np.nan, x[1]]), P_NS, b)
         elif fault == "stale":
             if st.k == 0:
                 return
-            bad = M.state_to_msg(st.k - 1, 99_990_000 + st.seq, x, P_NS)
-        elif fault == "duplicate":
-            bad = M.state_to_msg(st.k, st.seq, x, P_NS)
+            bad = M.state_to_msg(st.k - 1, x, P_NS, b)
         elif fault == "future":
-            bad = M.state_to_msg(st.k + 5000, 99_990_000 + st.seq, x, P_NS)
-        else:  # seq_back
-            if st.seq == 0:
-                return
-            bad = M.state_to_msg(st.k, 0, x, P_NS)
+            bad = M.state_to_msg(st.k + 5000, x, P_NS, b)
+        else:  # foreign: another run
+            bad = M.state_to_msg(st.k, x + 3.0, P_NS, M.Binding("aaaaaaaaaaaaaaaa", plant=b.plant))
         self._publish(self.state_pub, bad, "state", fault)
 
     def on_packet(self, msg) -> None:
@@ -211,26 +228,27 @@ class Injector:
             pk = M.packet_from_msg(msg, P_NS, 2)
         except M.MessageError:
             return
-        if not self._first_time("packet", pk.k, pk.seq):
+        if not self._first_time("packet", pk.k, pk.binding):
             return
         fault = self.PACKET_FAULTS[len(self.injected["packet"]) % len(self.PACKET_FAULTS)]
-        u = pk.inputs.copy()
-        seq = 99_990_000 + pk.seq
+        u, b = pk.inputs.copy(), pk.binding
         if fault == "malformed":
-            bad = M.packet_to_msg(pk.k, seq, np.hstack([u, u[:, :1]]), P_NS)
+            bad = M.packet_to_msg(pk.k, np.hstack([u, u[:, :1]]), P_NS, b)
         elif fault == "nonfinite":
             u[0, 0] = np.inf
-            bad = M.packet_to_msg(pk.k, seq, u, P_NS)
+            bad = M.packet_to_msg(pk.k, u, P_NS, b)
         elif fault == "outside_U":
-            bad = M.packet_to_msg(pk.k, seq, u + 100.0, P_NS)
+            bad = M.packet_to_msg(pk.k, u + 100.0, P_NS, b)
         elif fault == "stale":
             if pk.k == 0:
                 return
-            bad = M.packet_to_msg(pk.k - 1, seq, u, P_NS)
+            bad = M.packet_to_msg(pk.k - 1, u, P_NS, b)
         elif fault == "duplicate":
-            bad = M.packet_to_msg(pk.k, pk.seq, u, P_NS)
-        else:  # future
-            bad = M.packet_to_msg(pk.k + 5000, seq, u, P_NS)
+            bad = M.packet_to_msg(pk.k, u, P_NS, b)
+        elif fault == "future":
+            bad = M.packet_to_msg(pk.k + 5000, u, P_NS, b)
+        else:  # foreign: an impostor controller of the run, answering with the worst inputs
+            bad = M.packet_to_msg(pk.k, np.full_like(u, 6.0), P_NS, M.Binding(b.run, controller="bbbbbbbbbbbbbbbb"))
         self._publish(self.packet_pub, bad, "packet", fault)
 
     def close(self) -> None:
@@ -243,12 +261,12 @@ class Injector:
 
 def test_faults_are_rejected_counted_and_the_run_completes(graph, tmp_path, paper_scenario, paper_abstraction,
                                                            paper_abstraction_path, phi1_plan):
-    steps, seed, n_faults = 200, 3, 12
+    steps, seed, n_faults = 200, 3, 14
     injector = Injector(graph.domain_id, n_faults)
     try:
         graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
         graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=seed,
-                    time_scale=0.2, packet_timeout=20.0, late_packet="wait")
+                    time_scale=0.2, packet_timeout=20.0, late_packet="wait", done_timeout=1.0)
         graph.expect_ok("plant", "controller")
         end = time.monotonic() + 30
         while (len(injector.truth) < steps + 1 or len(injector.done) < 2) and time.monotonic() < end:
@@ -269,8 +287,10 @@ def test_faults_are_rejected_counted_and_the_run_completes(graph, tmp_path, pape
     assert len(inj_p) == n_faults and len(inj_s) >= n_faults - 2
     for reason in ("malformed", "nonfinite", "outside_U"):
         assert plant["rejected"][reason] == inj_p.count(reason), reason
-    assert sum(plant["rejected"].values()) >= len(inj_p)                   # plus echoes of resends
-    assert sum(ctrl["rejected"].values()) == len(inj_s)                    # every faulty state, only those
+    assert sum(plant["rejected"].values()) >= len(inj_p) - inj_p.count("foreign")  # plus echoes of resends
+    assert plant["foreign"] == {"run " + injector.run_id + " controller bbbbbbbbbbbbbbbb": inj_p.count("foreign")}
+    assert sum(ctrl["rejected"].values()) == len(inj_s) - inj_s.count("foreign")  # every faulty state, only those
+    assert sum(ctrl["foreign"].values()) == inj_s.count("foreign")
     for reason in ("malformed", "nonfinite"):
         assert ctrl["rejected"][reason] == inj_s.count(reason), reason
     assert plant["resends"] >= 0 and plant["states_sent"] == sim.transmissions + plant["resends"]
@@ -284,10 +304,7 @@ def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_sc
     graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
     graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=seed,
                 time_scale=0.15, packet_timeout=20.0, late_packet="wait")
-    mcap = bag / "killed_bag_0.mcap"
-    end = time.monotonic() + 120
-    while time.monotonic() < end and not (mcap.is_file() and read_bag(mcap).count(M.TOPIC_GROUND_TRUTH) >= 40):
-        time.sleep(0.05)  # wait until a few chunks of the run are on disk (read while it is being written)
+    _wait_for_truth(bag, 40)  # a few commits of the run are on disk (read while it is being written)
     os.kill(rec.pid, signal.SIGKILL)
     rec.wait(timeout=30)
     graph.expect_ok("plant", "controller")  # the run goes on without the recorder
@@ -305,7 +322,8 @@ def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_sc
 
 
 def test_ctrl_c_stops_the_nodes_cleanly(graph, tmp_path, paper_abstraction_path):
-    """SIGINT before the run is over: every node exits with 130 and no traceback; the bag is finished."""
+    """SIGINT before the run is over: every node exits with 0 (as ``ros2 run`` expects) and no traceback;
+    the bag is finished."""
     bag = tmp_path / "interrupted"
     graph.start("recorder", "recorder", bag=bag)
     graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
@@ -318,10 +336,10 @@ def test_ctrl_c_stops_the_nodes_cleanly(graph, tmp_path, paper_abstraction_path)
     for name in ("plant", "controller", "recorder"):
         graph.procs[name].send_signal(signal.SIGINT)
     for name in ("plant", "controller", "recorder"):
-        assert graph.wait(name, timeout=30) == 130, graph.log(name)
+        assert graph.wait(name, timeout=30) == 0, graph.log(name)
         assert "Traceback" not in graph.log(name)
     b = read_bag(bag)
-    assert not b.truncated and b.count(M.TOPIC_GROUND_TRUTH) > 0  # finished by the recorder's shut-down
+    assert not b.truncated and b.count("/ncs/ground_truth") > 0  # finished by the recorder's shut-down
 
 
 # ---------------------------------------------------------------- network faults
@@ -330,7 +348,7 @@ def _wait_for_truth(bag: Path, count: int, timeout: float = 120.0) -> None:
     mcap = bag / f"{bag.name}_0.mcap"
     end = time.monotonic() + timeout
     while time.monotonic() < end:
-        if mcap.is_file() and read_bag(mcap).count(M.TOPIC_GROUND_TRUTH) >= count:
+        if mcap.is_file() and read_bag(mcap).count("/" + M.TOPIC_GROUND_TRUTH) >= count:
             return
         time.sleep(0.05)
     raise AssertionError(f"the run did not reach {count} steps in {timeout:g} s")

@@ -1,20 +1,34 @@
 """``ncs-ltl report <bag>``: what a recorded networked run did, checked from the bag alone.
 
-From the bag (traffic, the nodes' announcements and the abstraction stored in
-it): transmissions against the periodic scheme and the lower bound of
-IMPLEMENTATION-NOTES section 7, whether the bag holds every message the nodes
-say they sent, ``l*`` statistics, rejected messages, then the guarantees of
-the recorded ground truth re-checked by
+The bag holds one run (the plant run the recorder was bound to) and maybe
+foreign traffic: other runs on the same topics, impostor controllers, forged or
+unbound messages. The report separates them (:func:`ncs_ltl.ros.bag.load_run`):
+everything below is about the run's own messages, and the foreign ones are
+listed per source. They never fail the verdict by themselves, and never make a
+complete bag incomplete.
+
+From the run's own messages, its nodes' announcements and the abstraction
+stored in the bag: the formula and plan *its own* controller (the one the plant
+paired with) announced, checked against the abstraction's digest;
+transmissions against the periodic scheme and the lower bound of
+IMPLEMENTATION-NOTES section 7; whether the bag holds every message the run's
+nodes say they sent; ``l*`` statistics; rejections and refusals; the
+guarantees of the recorded ground truth re-checked by
 :func:`ncs_ltl.simulation.verify_run` (tube containment, obstacles, the outer
-set, the trace against the plan and, through Spot, the formula), the realised
-disturbances ``w_k = x_{k+1} - A x_k - B u_k`` against ``W``, and the figure
-with the communication instants. Exit status 0 when every check passes, 1
-otherwise.
+set, the trace against the plan and, through Spot, the formula); the realised
+disturbances ``w_k = x_{k+1} - A x_k - B u_k`` against ``W``; and the figure with
+the communication instants. When a check fails, the report names the cause it
+finds: inputs applied that are not the run's controller's (foreign packets
+applied, naming the source when one matches), transmissions whose packet is
+missing from the bag, late steps, a plant that gave up. With ``--key-file`` the
+HMAC tags of an authenticated run are checked too (a message with a bad tag is
+foreign). Exit status 0 when every check passes, 1 otherwise.
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -67,10 +81,20 @@ class BagReport:
     late_steps: int = 0
     gave_up: str | None = None
     controller_instances: int = 1
+    run_id: str = ""
+    plant_instances: int = 1
+    foreign: dict[str, dict[str, int]] = field(default_factory=dict)
+    causes: tuple[str, ...] = field(default_factory=tuple)
+    abstraction_sha256: str = ""
+    authenticated: bool | None = None
 
     @property
     def ok(self) -> bool:
         return not self.problems
+
+    @property
+    def foreign_total(self) -> int:
+        return sum(sum(v.values()) for v in self.foreign.values())
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -80,11 +104,47 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-figure", action="store_true", help="do not draw the figure")
     parser.add_argument("--abstraction", default=None,
                         help="abstraction file to use instead of the one stored in the bag")
+    parser.add_argument("--key-file", default=None,
+                        help="shared key of an authenticated run: check every message's HMAC tag")
     parser.add_argument("--json", action="store_true", help="print the report as one JSON object")
 
 
+def _causes(run: Any, X: np.ndarray, U: np.ndarray, comm: np.ndarray, late_steps: int) -> list[str]:
+    """Why the run's inputs are not its controller's: foreign packets applied, packets missing from the bag."""
+    causes: list[str] = []
+    packets = run.packets_by_step()
+    missing = [int(k) for k in comm if int(k) not in packets]
+    if missing:
+        causes.append(f"packets missing from the bag: {len(missing)} transmissions have no packet of the run's "
+                      f"controller (first k = {missing[0]})")
+    if late_steps or U.shape[0] == 0:
+        return causes
+    steps = U.shape[0]
+    alien: list[int] = []
+    for i, k0 in enumerate(comm.tolist()):
+        pkt = packets.get(k0)
+        if pkt is None:
+            continue
+        k_end = min(comm[i + 1] if i + 1 < len(comm) else steps, k0 + pkt.l_star, steps)
+        for k in range(k0, k_end):
+            if not np.array_equal(U[k], pkt.inputs[k - k0]):
+                alien.append(k)
+                break
+    if alien:
+        k = alien[0]
+        match = next(((p.binding.source if p.binding else "an unbound source") for p in run.foreign_packets
+                      if p.k <= k < p.k + p.l_star and np.array_equal(p.inputs[k - p.k], U[k])), None)
+        if match is not None:
+            causes.append(f"foreign packets applied: the input at k = {k} is the packet of {match}, not the run's "
+                          f"controller's ({len(alien)} transmissions affected)")
+        else:
+            causes.append(f"inputs applied at {len(alien)} transmissions are not the run's controller's "
+                          f"(first at k = {k}) and match no packet in the bag")
+    return causes
+
+
 def make_report(bag: str | Path, *, figure: str | Path | None = None, abstraction: str | Path | None = None,
-                draw: bool = True) -> BagReport:
+                draw: bool = True, key_file: str | Path | None = None) -> BagReport:
     """Read a bag and check the run in it (see the module docstring)."""
     from ..abstraction.system import from_json_dict, load_abstraction
     from ..config import scenario_from_dict
@@ -92,25 +152,40 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     from ..ros.bag import load_run
     from ..simulation import SimResult, transmission_lower_bound, verify_run
 
-    run = load_run(bag)
+    key = None
+    if key_file is not None:
+        from ..ros.messages import read_key_file
+        from ..ros.params import NodeParameterError
+
+        try:
+            key = read_key_file(str(key_file))
+        except NodeParameterError as exc:
+            raise NcsLtlError(str(exc).replace("parameter 'key_file'", "--key-file")) from None
+    run = load_run(bag, key=key)
     problems: list[str] = []
     if abstraction is not None:
         ab = load_abstraction(abstraction)
+        ab_sha = hashlib.sha256(Path(abstraction).read_bytes()).hexdigest()
     elif run.abstraction_json is not None:
         ab = from_json_dict(run.abstraction_json)
+        ab_sha = hashlib.sha256(run.bag.attachments["abstraction.json"]).hexdigest()
     else:
         raise NcsLtlError(f"{bag}: the bag holds no abstraction; give one with --abstraction")
     scenario = scenario_from_dict(ab.scenario_raw)
     ab.check_scenario(scenario)
-    ctrl_info = run.info("controller", "done") or run.info("controller")
     plant_start = run.info("plant", "start") or {}
     plant_failed = run.info("plant", "failed")  # it gave up after max_resends
     plant_done = run.info("plant", "done") or plant_failed
+    ctrl_info = run.controller_info() or (plant_start if plant_start.get("formula") else None)
     if ctrl_info is None:
-        raise NcsLtlError(f"{bag}: no announcement of the controller in the bag (formula and plan unknown)")
-    if ctrl_info.get("scenario_digest") != scenario.digest:
-        raise NcsLtlError(f"{bag}: the controller ran scenario {str(ctrl_info.get('scenario_digest'))[:12]}, "
+        raise NcsLtlError(f"{bag}: no announcement of the run's controller in the bag (formula and plan unknown)")
+    if ctrl_info.get("scenario_digest", scenario.digest) != scenario.digest:
+        raise NcsLtlError(f"{bag}: the run's controller ran scenario {str(ctrl_info.get('scenario_digest'))[:12]}, "
                           f"the abstraction is for {scenario.digest[:12]}")
+    announced_sha = ctrl_info.get("abstraction_sha256") or plant_start.get("abstraction_sha256")
+    if announced_sha and announced_sha != ab_sha:
+        problems.append(f"the run's controller served abstraction {str(announced_sha)[:12]}, the report checks "
+                        f"against {ab_sha[:12]}")
     formula = str(ctrl_info.get("formula", ""))
     prefix = tuple(ctrl_info.get("plan", {}).get("prefix", ()))
     cycle = tuple(ctrl_info.get("plan", {}).get("cycle", ()))
@@ -120,15 +195,18 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     steps = X.shape[0] - 1
     planned_steps = int(plant_start.get("steps", steps))
     if run.bag.truncated:
-        problems.append("the bag was cut short (a crashed recorder): the report covers what it holds")
+        problems.append("the recording was cut (the recorder did not finish the bag): the report covers what "
+                        "it holds")
     if steps != planned_steps:
         problems.append(f"ground truth ends at k = {steps}, the plant was to run {planned_steps} steps")
     comm = run.comm_steps
     states_announced = None
     if plant_done is not None:
+        last_plant = plant_done.get("instance")
+        own_last = [s for s in run.states if s.binding is not None and s.binding.plant == last_plant]
         states_announced = int(plant_done.get("counters", {}).get("states_sent", -1))
-        if states_announced != len(run.states):
-            problems.append(f"the bag holds {len(run.states)} state messages, the plant sent {states_announced}")
+        if states_announced != len(own_last):
+            problems.append(f"the bag holds {len(own_last)} state messages of the plant, it sent {states_announced}")
     else:
         problems.append("no 'done' announcement of the plant: the run did not finish while recording")
     counters = (plant_done or {}).get("counters", {})
@@ -141,9 +219,11 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     recording = run.bag.metadata.get("ncs_ltl.recording", {})
     complete = recording.get("complete") == "true"
     if recording and not complete:
-        problems.append("the recorder closed the bag before every announced message arrived")
-    if sum(run.undecodable.values()):
-        problems.append(f"{sum(run.undecodable.values())} malformed messages in the bag: {run.undecodable}")
+        problems.append("the recorder closed the bag before every announced message of the run arrived"
+                        + (f" ({recording['problem']})" if recording.get("problem") else ""))
+    if run.verified is False:
+        problems.append("the run is authenticated and the report was given no key (--key-file): the messages' "
+                        "tags are unchecked, so forged messages cannot be told apart")
 
     packets = run.packets_by_step()
     lstars = np.array([packets[k].l_star for k in comm if k in packets], dtype=int)
@@ -159,13 +239,15 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     if not check.trace_consistent:
         problems.append(f"trace: {check.trace_problem}")
     if check.accepted is False:
-        problems.append("Spot rejects the run's trace for the formula")
+        problems.append(f"Spot rejects the run's trace for the formula of its controller, {formula!r}")
 
     A, B = scenario.model.A, scenario.model.B
     W = X[1:] - X[:-1] @ A.T - U @ B.T if steps > 0 else np.zeros((0, scenario.n))
     w_excess = float(np.max(W @ scenario.W.H.T - scenario.W.b)) if steps > 0 else -np.inf
     if w_excess > 1e-9:
         problems.append(f"a realised disturbance lies outside W (by {w_excess:.3g}): the plant was not the model")
+    causes = _causes(run, X, U, comm, late_steps)
+    problems.extend(causes)
 
     controller = SelfTriggeredController(ab, prefix, cycle, horizon, scenario=scenario)
     bound = transmission_lower_bound(controller, steps)
@@ -184,9 +266,13 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         run_figure(scenario, ab, result, figure_path,
                    title=f"{Path(bag).name}: {formula}, {run.transmissions} transmissions over k in [0, {steps}]")
 
-    rejected = {node: dict(info.get("counters", {}).get("rejected", {}))
-                for node, info in (("plant", plant_done), ("controller", run.info("controller", "done")))
-                if info is not None}
+    rejected = {}
+    for node, info in (("plant", plant_done), ("controller", run.controller_info())):
+        if info is None:
+            continue
+        c = info.get("counters", {})
+        rejected[node] = {**dict(c.get("rejected", {})),
+                          "foreign": int(sum(dict(c.get("foreign", {})).values()))}
     return BagReport(
         bag=str(run.bag.path.parent if run.bag.path.parent.joinpath("metadata.yaml").is_file() else run.bag.path),
         truncated=run.bag.truncated, complete=complete, scenario=scenario.name, formula=formula,
@@ -203,7 +289,9 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         accepted=check.accepted, figure=str(figure_path) if figure_path else None, problems=tuple(problems),
         timeouts=int(counters.get("timeouts", 0)), late_steps=late_steps,
         gave_up=str(plant_failed.get("reason", "")) if plant_failed is not None else None,
-        controller_instances=int(recording.get("controller_instances", "1") or 1),
+        controller_instances=len(run.controller_instances), run_id=run.run_id,
+        plant_instances=len(run.plant_instances), foreign=run.foreign, causes=tuple(causes),
+        abstraction_sha256=ab_sha, authenticated=run.verified,
     )
 
 
@@ -212,32 +300,50 @@ def _rejections(counts: dict[str, int]) -> str:
     return ", ".join(f"{v} {k}" for k, v in bad.items()) if bad else "none"
 
 
+def _foreign_lines(foreign: dict[str, dict[str, int]], limit: int = 8) -> list[str]:
+    rows = sorted(foreign.items(), key=lambda kv: -sum(kv[1].values()))
+    out = [f"{sum(c.values())} from {src} (" + ", ".join(f"{n} on {t}" for t, n in sorted(c.items())) + ")"
+           for src, c in rows[:limit]]
+    if len(rows) > limit:
+        out.append(f"... and {len(rows) - limit} more sources")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
-    rep = make_report(args.bag, figure=args.figure, abstraction=args.abstraction, draw=not args.no_figure)
+    rep = make_report(args.bag, figure=args.figure, abstraction=args.abstraction, draw=not args.no_figure,
+                      key_file=getattr(args, "key_file", None))
     if args.json:
         d = asdict(rep)
         d["ok"] = rep.ok
+        d["foreign_total"] = rep.foreign_total
         print(json.dumps(d, indent=2, default=float))
         return 0 if rep.ok else 1
     pct = 100.0 * rep.transmissions / rep.periodic
     trace = " ".join(rep.trace[:12]) + (" ..." if len(rep.trace) > 12 else "")
     ls = rep.l_star
+    foreign = _foreign_lines(rep.foreign)
     rows = [
         ("bag", f"{rep.bag} ({'cut short' if rep.truncated else 'complete' if rep.complete else 'incomplete'})"),
-        ("scenario", rep.scenario),
-        ("formula", rep.formula),
+        ("run", f"{rep.run_id or '?'}: {rep.plant_instances} plant instance{'s' if rep.plant_instances != 1 else ''}"
+                f", {rep.controller_instances} controller instance{'s' if rep.controller_instances != 1 else ''}"
+                + {True: ", authenticated (tags checked)", False: ", authenticated (tags NOT checked: no key)",
+                   None: ""}[rep.authenticated]),
+        ("scenario", f"{rep.scenario}, abstraction {rep.abstraction_sha256[:12]}"),
+        ("formula", f"{rep.formula}   (announced by the run's own controller)"),
         ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle) + f")^w   H = {rep.horizon}, packets: {rep.strategy}"),
-        ("run", f"{rep.steps} steps, disturbance {rep.disturbance} (seed {rep.seed}), time scale {rep.time_scale:g}"
-                + (f", {rep.wall_time_s:.2f} s" if rep.wall_time_s is not None else "")),
+        ("steps", f"{rep.steps} steps, disturbance {rep.disturbance} (seed {rep.seed}), time scale {rep.time_scale:g}"
+                  + (f", {rep.wall_time_s:.2f} s" if rep.wall_time_s is not None else "")),
         ("transmissions", f"{rep.transmissions} over k in [0, {rep.steps}]   periodic {rep.periodic} ({pct:.1f} %)"
                           + (f"   lower bound {rep.lower_bound}" if rep.lower_bound is not None else "")),
-        ("", f"{rep.state_messages} state messages in the bag, the plant sent "
+        ("", f"{rep.state_messages} state messages of the run in the bag, the plant sent "
              f"{rep.states_announced if rep.states_announced is not None else '?'} ({rep.resends} resends, "
-             f"{rep.timeouts} timeouts, {rep.late_steps} late steps, {rep.controller_instances} controller "
-             f"instance{'s' if rep.controller_instances != 1 else ''})"),
+             f"{rep.timeouts} timeouts, {rep.late_steps} late steps)"),
         ("l*", (f"mean {ls['mean']:.2f}  median {ls['median']:g}  min {ls['min']}  max {ls['max']}   "
                 + "  ".join(f"{k}:{v}" for k, v in rep.l_star_histogram.items())) if ls else "no packets"),
         ("rejected", "; ".join(f"{n}: {_rejections(c)}" for n, c in rep.rejected.items()) or "unknown"),
+        ("foreign", (f"{rep.foreign_total} messages not of this run, recorded and set apart: " + foreign[0])
+                    if foreign else "none"),
+        *[("", line) for line in foreign[1:]],
         ("tubes", f"{rep.tube_exits} exits over {rep.steps + 1} steps (max violation {rep.max_tube_violation:.3g})"),
         ("workspace", f"{rep.obstacle_hits} obstacle hits, {rep.outer_exits} outer-set exits; "
                       f"disturbances in W (max excess {rep.disturbance_max_excess:.3g})"),

@@ -1,78 +1,100 @@
-"""What every node shares: typed parameters with one-line errors, the main() pattern, announcements."""
+"""What every node shares: typed parameters, the supervised main(), announcements, the bounded end.
+
+- :class:`NcsNode`: the base of the four nodes. It declares the node's
+  :class:`~ncs_ltl.ros.params.Param` table with typed ROS descriptors (ranges,
+  ``read_only`` for what cannot change at run time, the constraints in words),
+  refuses unknown parameter names, and checks every ``ros2 param set`` in an
+  on-set callback that refuses a wrong value with its reason; a change that can
+  apply at run time reaches the node's :meth:`NcsNode.on_parameter_change`.
+  Its timers run on the steady clock, so that nothing waits forever on a
+  ``/clock`` that never comes (``use_sim_time``).
+- :func:`run_node`: STYLE.md's main() inside :func:`~ncs_ltl.ros.supervisor.run_supervised`:
+  ``--help``, the command line checked before ``rclpy.init``, then init, build,
+  spin until the node's ``done`` future, always shut down. A package error is one
+  line (``<node>: error: ...`` on stderr, and through the node's logger, hence
+  ``/rosout``) with exit status 2; Ctrl-C (or SIGTERM) exits 0. The nodes' own log
+  lines go to stdout (``RCUTILS_LOGGING_USE_STDOUT=1`` unless set), so that stderr
+  holds only such error lines.
+- :class:`Announcer`: a node's announcements on ``ncs/run_info``.
+- :func:`finish_when`: the end of a node, after a bounded wait for a condition
+  (the recorder's ``closed``) and for the last messages to be acknowledged.
+
+Exit statuses: 0 the run completed (or the node was stopped), 1 the recorder's
+bag is incomplete, 2 an error of input or start-up, 3 the plant gave up after
+``max_resends``, 4 the plant went silent (or never came).
+"""
 
 from __future__ import annotations
 
-import math
+import os
 import sys
-from dataclasses import dataclass
+import time
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType, SetParametersResult
+from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.task import Future
 
 from ..config import Scenario, load_scenario, scenario_from_dict
 from ..errors import NcsLtlError, ScenarioError
 from . import messages as M
 from .network import domain_in_use, free_domain_id  # noqa: F401  (re-exported: tests and benchmarks use them)
+from .params import NodeParameterError, Param, check_command_line, check_value, unknown_names, usage
+from .supervisor import run_supervised
+
+__all__ = ["Announcer", "NcsNode", "NodeParameterError", "Param", "declare", "file_param", "finish_when",
+           "run_node", "scenario_for", "EXIT_INCOMPLETE", "EXIT_INPUT", "EXIT_GAVE_UP", "EXIT_PLANT_LOST"]
+
+EXIT_INCOMPLETE = 1
+EXIT_INPUT = 2
+EXIT_GAVE_UP = 3
+EXIT_PLANT_LOST = 4
+
+_TYPES = {bool: ParameterType.PARAMETER_BOOL, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, str: ParameterType.PARAMETER_STRING}
 
 
-class NodeParameterError(NcsLtlError, ValueError):
-    """A node parameter is missing, of the wrong type or out of range (the message names it)."""
+def descriptor(p: Param) -> ParameterDescriptor:
+    """The ROS descriptor of a parameter: its type, description, constraints, range and read_only flag."""
+    d = ParameterDescriptor(name=p.name, type=_TYPES[type(p.default)], description=p.description,
+                            additional_constraints=p.constraints(), read_only=not p.dynamic)
+    if isinstance(p.default, bool) or (p.minimum is None and p.maximum is None):
+        return d
+    if isinstance(p.default, int):
+        d.integer_range = [IntegerRange(from_value=int(p.minimum if p.minimum is not None else -(2 ** 63)),
+                                        to_value=int(p.maximum if p.maximum is not None else 2 ** 63 - 1), step=0)]
+    elif isinstance(p.default, float):
+        d.floating_point_range = [FloatingPointRange(from_value=float(p.minimum if p.minimum is not None else -1e300),
+                                                     to_value=float(p.maximum if p.maximum is not None else 1e300),
+                                                     step=0.0)]
+    return d
 
 
-@dataclass(frozen=True)
-class Param:
-    """A node parameter: name, default (its type is the parameter's type), one-line description."""
+def declare(node: Node, params: Sequence[Param], kind: str) -> dict[str, Any]:
+    """Declare ``params`` with typed descriptors and return their values, every override checked first.
 
-    name: str
-    default: Any
-    description: str
-    minimum: float | None = None
-
-
-def declare(node: Node, params: Sequence[Param]) -> dict[str, Any]:
-    """Declare parameters and return their values, checked against the defaults' types.
-
-    Parameters are declared with dynamic typing so that a wrong type in a
-    parameter file becomes our one-line error (and ``0`` is accepted for a
-    float), not rclpy's exception.
+    An override of a name the node does not have is refused (rclpy would ignore
+    it); an integer given for a double parameter is taken as that double.
     """
-    values: dict[str, Any] = {}
+    overrides = node._parameter_overrides  # rclpy's own table of this node's overrides (params files, -p)
+    unknown_names([n for n in overrides if n not in {p.name for p in params} and not node.has_parameter(n)],
+                  params, kind)
     for p in params:
-        desc = ParameterDescriptor(description=p.description, dynamic_typing=True)
-        raw = node.declare_parameter(p.name, p.default, desc).value
-        values[p.name] = _coerce(p, raw)
-    return values
-
-
-def _coerce(p: Param, raw: Any) -> Any:
-    want = type(p.default)
-    where = f"parameter {p.name!r}"
-    if want is bool:
-        if not isinstance(raw, bool):
-            raise NodeParameterError(f"{where}: expected true or false, got {raw!r}")
-        return raw
-    if want is int:
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            raise NodeParameterError(f"{where}: expected an integer, got {raw!r}")
-        value: Any = raw
-    elif want is float:
-        if isinstance(raw, bool) or not isinstance(raw, (int, float)) or not math.isfinite(raw):
-            raise NodeParameterError(f"{where}: expected a finite number, got {raw!r}")
-        value = float(raw)
-    elif want is str:
-        if not isinstance(raw, str):
-            raise NodeParameterError(f"{where}: expected a string, got {raw!r}")
-        value = raw
-    else:  # pragma: no cover - only the four types above are used
-        value = raw
-    if p.minimum is not None and value < p.minimum:
-        raise NodeParameterError(f"{where}: must be at least {p.minimum:g}, got {value!r}")
-    return value
+        if p.name in overrides:
+            raw = overrides[p.name].value
+            value = check_value(p, raw)
+            if isinstance(p.default, float) and not isinstance(raw, float):
+                overrides[p.name] = Parameter(p.name, Parameter.Type.DOUBLE, value)
+    try:
+        node.declare_parameters("", [(p.name, p.default, descriptor(p)) for p in params])
+    except Exception as exc:  # noqa: BLE001 - rclpy's parameter exceptions, as one line
+        raise NodeParameterError(" ".join(str(exc).split())) from None
+    return {p.name: check_value(p, node.get_parameter(p.name).value) for p in params}
 
 
 def scenario_for(path: str, abstraction_raw: dict | None) -> Scenario:
@@ -96,68 +118,221 @@ def file_param(value: str, name: str) -> Path:
     return p
 
 
-class Announcer:
-    """Publishes a node's announcements on ``/ncs/run_info`` (transient local)."""
+class NcsNode(Node):
+    """The base of the package's nodes (see the module docstring).
 
-    def __init__(self, node: Node, name: str, period_ns: int = 1):
-        self.name = name
-        self.period_ns = period_ns
-        self.seq = 0
+    Subclasses set :attr:`KIND` (the node name) and :attr:`PARAMS`, and build
+    themselves in :meth:`setup`; an :class:`~ncs_ltl.errors.NcsLtlError` raised
+    there is logged through the node's logger before it propagates.
+    """
+
+    KIND = "node"
+    PARAMS: tuple[Param, ...] = ()
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(self.KIND, **kwargs)
+        self.done = Future()
+        self.instance = M.new_id()
+        self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._specs = {p.name: p for p in self.PARAMS}
+        try:
+            self.params = declare(self, self.PARAMS, self.KIND)
+            self.add_on_set_parameters_callback(self._on_set)
+            self.add_post_set_parameters_callback(self._post_set)
+            self.setup()
+        except NcsLtlError as exc:
+            self.get_logger().error(str(exc))
+            raise
+
+    def setup(self) -> None:  # pragma: no cover - every node overrides it
+        pass
+
+    # ------------------------------------------------------------ parameters at run time
+    def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        for prm in parameters:
+            spec = self._specs.get(prm.name)
+            if spec is None:
+                continue
+            try:
+                value = check_value(spec, prm.value)
+                self.check_parameter_change(prm.name, value)
+            except NodeParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, parameters: list[Parameter]) -> None:
+        for prm in parameters:
+            spec = self._specs.get(prm.name)
+            if spec is None or not hasattr(self, "params"):
+                continue
+            self.params[prm.name] = check_value(spec, prm.value)
+            self.on_parameter_change(prm.name, self.params[prm.name])
+
+    def check_parameter_change(self, name: str, value: Any) -> None:
+        """Refuse (NodeParameterError) a run-time change the node cannot take; the default takes any."""
+
+    def on_parameter_change(self, name: str, value: Any) -> None:
+        """Apply a run-time change of a dynamic parameter (``self.params`` already holds the new value)."""
+
+    # ------------------------------------------------------------ time, logging
+    def steady_timer(self, period_s: float, callback: Callable[[], None]) -> Any:
+        """A timer on the steady clock: it fires whether or not ``/clock`` runs."""
+        return self.create_timer(period_s, callback, clock=self._steady)
+
+    def ros_now_ns(self) -> int:
+        """ROS time (sim time under ``use_sim_time``) in nanoseconds."""
+        return int(self.get_clock().now().nanoseconds)
+
+    def debug(self, message: Callable[[], str]) -> None:
+        """Log ``message()`` at debug level, formatting it only when debug logging is on."""
+        logger = self.get_logger()
+        if logger.is_enabled_for(rclpy.logging.LoggingSeverity.DEBUG):
+            logger.debug(message())
+
+    def error_line(self, message: str) -> None:
+        """A fatal error: through the node's logger (``/rosout``) and as one line on stderr."""
+        self.get_logger().error(message)
+        print(f"{self.KIND}: error: {message}", file=sys.stderr, flush=True)
+
+    def before_teardown(self) -> None:
+        """Called once after the run and before DDS is torn down (the recorder closes its bag here)."""
+
+
+class Announcer:
+    """A node's announcements on ``ncs/run_info`` (transient local), tagged when the node has a key."""
+
+    def __init__(self, node: NcsNode, name: str | None = None, key: bytes | None = None, depth: int | None = None,
+                 stamp: Callable[[], int] | None = None) -> None:
+        self.node = node
+        self.name = name or node.KIND
+        self.key = key
+        self.stamp = stamp or node.ros_now_ns
         self._pub = node.create_publisher(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO,
-                                          M.qos_profile(M.TOPIC_RUN_INFO))
+                                          M.writer_qos(M.TOPIC_RUN_INFO, depth))
 
     @property
     def publisher(self) -> Any:
         return self._pub
 
-    def announce(self, event: str, values: dict[str, Any], k: int = 0) -> None:
-        self._pub.publish(M.info_to_msg(self.name, event, self.seq, values, k, self.period_ns))
-        self.seq += 1
+    def announce(self, event: str, values: dict[str, Any], stamp_ns: int | None = None) -> None:
+        values = {**values, "instance": self.node.instance}
+        self._pub.publish(M.info_to_msg(self.name, event, values, self.stamp() if stamp_ns is None else stamp_ns,
+                                        self.node.instance, self.key))
+        self.node.debug(lambda: f"announced {event}: {sorted(values)}")
 
 
-def run_node(prog: str, make: Callable[[Sequence[str] | None], Any], args: Sequence[str] | None = None) -> int:
-    """STYLE.md's main(): init, build, spin until the node's ``done`` future, always shut down.
+def finish_when(node: NcsNode, status: int, until: Callable[[], bool] | None = None, timeout: float = 10.0,
+                on_met: Callable[[], None] | None = None, linger: float = 0.05) -> None:
+    """End the node with ``status`` once ``until()`` holds (or after ``timeout`` s), ``on_met()`` called then.
 
-    ``make(args)`` builds the node; a package error while building or running
-    is printed as one line (``<prog>: error: ...``) with exit status 2. The
-    node's ``done`` future carries the exit status (0 = the run completed).
+    The wait runs on a steady timer, so the node keeps taking messages
+    meanwhile. It replaces DDS acknowledgements, which Fast DDS only gives
+    with its periodic heartbeat (1 to 3 s here), by the run's own end-to-end
+    confirmations: the recorder's ``closed`` (it holds every message the run
+    announced) and the others' ``bye``. ``linger`` seconds after ``on_met`` let its
+    message leave the process.
     """
-    rclpy.init(args=args)
-    node = None
+    start = time.monotonic()
+    state: dict[str, Any] = {"met": None}
+
+    def check() -> None:
+        if node.done.done():
+            state["timer"].cancel()
+            return
+        now = time.monotonic()
+        if state["met"] is None:
+            if until is not None and not until() and now - start < timeout:
+                return
+            state["met"] = now
+            if on_met is not None:
+                on_met()
+        if now - state["met"] < linger:
+            return
+        state["timer"].cancel()
+        node.done.set_result(status)
+
+    state["timer"] = node.steady_timer(0.01, check)
+    check()
+
+
+def _user_args(argv: Sequence[str]) -> list[str]:
+    out = []
+    for tok in list(argv)[1:]:
+        if tok == "--ros-args":
+            break
+        out.append(tok)
+    return out
+
+
+def run_node(make: Callable[[list[str]], NcsNode], args: Sequence[str] | None, *, kind: str, params: Sequence[Param],
+             summary: str, positional: str = "", prog: str | None = None) -> int:
+    """A node's main(): ``--help``, the command line checked, then the node supervised (module docstring)."""
+    argv = list(sys.argv if args is None else args)
+    prog = prog or kind
+    if any(a in ("-h", "--help") for a in _user_args(argv)):
+        print(usage(f"ncs-ltl-{kind}", kind, params, summary, positional))
+        return 0
     try:
-        node = make(args)
+        check_command_line(argv, kind, params)
+    except NodeParameterError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
+        return EXIT_INPUT
+    status = run_supervised(lambda declare_status: _run_child(make, argv, prog, declare_status), prog)
+    if os.environ.get("NCS_LTL_NO_SUPERVISOR") != "1" and hasattr(os, "fork") and args is None:
+        # The node ran in the child; this process only waited. Its interpreter teardown (numpy, scipy,
+        # rclpy modules: about 0.3 s here) would only delay the exit status the child already earned.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    return status
+
+
+def _trace(what: str) -> None:
+    if os.environ.get("NCS_LTL_TRACE_EXIT"):
+        print(f"[trace] {time.time():.3f} {what}", flush=True)
+
+
+def _run_child(make: Callable[[list[str]], NcsNode], argv: list[str], prog: str,
+               declare_status: Callable[[int], None]) -> int:
+    os.environ.setdefault("RCUTILS_LOGGING_USE_STDOUT", "1")
+    os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "1")
+    try:
+        rclpy.init(args=argv)
+    except Exception as exc:  # noqa: BLE001 - rcl's RCLError: whatever the command-line check did not catch
+        first = next((ln.strip() for ln in str(exc).splitlines() if ln.strip()), type(exc).__name__)
+        print(f"{prog}: error: the ROS arguments were refused: {first}", file=sys.stderr, flush=True)
+        return EXIT_INPUT
+    node: NcsNode | None = None
+    status = EXIT_INPUT
+    try:
+        node = make(argv)
         rclpy.spin_until_future_complete(node, node.done)
-        return int(node.done.result()) if node.done.done() else 130
+        status = int(node.done.result()) if node.done.done() else 0
     except NcsLtlError as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
+        if node is not None:
+            node.get_logger().error(str(exc))
+        print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
+        status = EXIT_INPUT
     except (KeyboardInterrupt, ExternalShutdownException):
-        return 130
+        status = 0
     except RuntimeError:
         # rclpy's SIGINT handler shuts the context down under the executor; a take that was under way then
         # fails inside rclpy ("Unable to convert call argument"). That is the interrupt, not a crash.
-        if not rclpy.ok():
-            return 130
-        raise
+        if rclpy.ok():
+            raise
+        status = 0
     finally:
         if node is not None:
+            try:
+                node.before_teardown()
+            except NcsLtlError as exc:
+                print(f"{prog}: error: {exc}", file=sys.stderr, flush=True)
+                status = status or EXIT_INPUT
+        _trace("declared")
+        declare_status(status)
+        if node is not None:
             node.destroy_node()
+        _trace("destroyed")
         rclpy.try_shutdown()
-
-
-def finish(node: Node, future: Future, status: int, publishers: Sequence[Any] = (), ack_timeout: float = 1.0) -> None:
-    """Wait (bounded) until reliable subscribers have acknowledged ``publishers``' messages, then resolve ``done``.
-
-    Only the publishers whose last messages were just sent need this (the
-    final ground truth, the ``done`` announcement): a subscriber that has
-    already left never acknowledges, so each wait is bounded by ``ack_timeout``.
-    """
-    from rclpy.duration import Duration
-
-    for pub in publishers:
-        try:
-            pub.wait_for_all_acked(Duration(seconds=ack_timeout))
-        except Exception:  # pragma: no cover - a publisher already destroyed at shutdown
-            pass
-    if not future.done():
-        future.set_result(status)
+        _trace("shut down")
+    return status

@@ -1,23 +1,39 @@
-"""The controller node: answers each valid state with one input packet (Algorithm 1).
+"""The controller node: answers each valid state of its plant with one input packet (Algorithm 1).
 
 A thin shell around :class:`ncs_ltl.control.SelfTriggeredController`: it loads
 the saved abstraction (refusing one built for another scenario), takes the plan
-from a plan file or plans the ``formula`` parameter, and for every state on
-``/ncs/state`` that :func:`~ncs_ltl.ros.messages.check_state` accepts publishes
-``controller.packet(k, x)`` on ``/ncs/packet``. Rejected states are logged with
-the reason and counted; they are never answered. It announces itself on
-``/ncs/run_info`` (with the number of packet subscribers it has matched, which
-the plant waits for) and exits when the plant announces the end of the run.
+from a plan file or plans the ``formula`` parameter, and pairs with one plant:
 
-The controller is stateless in what it answers (a packet is a pure function
-of ``(k, x_k)``), so a controller restarted mid-run with ``resume: true``
-answers the plant's next resend exactly as the crashed one would have; its
-packets carry the sequence number of the state they answer, so the plant's
-``seq_back`` check passes across the restart. A plant that announces
-``late_packet: hold`` (real time) may send a state after the requested step
-when a packet came late; only then is such a state accepted. ``drop_states`` is fault
-injection: a seeded fraction of the states received is discarded as if lost on
-the link (the plant's timeout and resend recover).
+- it waits for a plant that announces ``waiting`` (or ``resumed``) for a run
+  ``R`` with the same abstraction (SHA-256), scenario and authentication (and,
+  with ``run_id`` set, that run only), then announces ``ready`` for ``R`` with its
+  instance ``C``, formula, plan, horizon, strategy and the number of packet
+  subscribers it has matched (the plant waits for that). If the plant names
+  another controller in its ``start``, this one stands by for another plant;
+- it answers only states bound to ``R`` (see :mod:`ncs_ltl.ros.messages`) that
+  :func:`~ncs_ltl.ros.messages.check_state` accepts, with
+  ``controller.packet(k, x)`` bound to ``(R, C)`` on ``ncs/packet``. States of
+  other runs, unbound ones and (with ``key_file``) those without a valid tag are
+  refused and counted per source; rejected states of the run are logged with
+  the reason and counted. Neither is ever answered;
+- when the plant announces the end of the run (``done`` or ``failed``) it
+  announces ``done`` with its counters, waits (bounded by ``done_timeout``) until a
+  recorder of the run has closed its bag (so that every packet it sent is in
+  the bag), and exits;
+- a plant gone silent (no state, no announcement, no heartbeat of ``R`` for
+  ``plant_timeout`` s) ends it with one line and exit status 4; so does waiting
+  more than ``match_timeout`` s for a plant at all.
+
+The controller is stateless in what it answers (a packet is a pure function of
+``(k, x_k)``), so a controller restarted mid-run with ``resume: true`` pairs with
+the running plant's run (from its ``start`` announcement), announces ``resume``,
+and answers the plant's next resend exactly as the crashed one would have; the
+plant re-pairs with it after its packet timed out. A plant that itself
+resumed from a bag (``resumed``) is answered from whatever step it sends. A plant
+that announces ``late_packet: hold`` (real time) may send a state after the
+requested step when a packet came late; only then is such a state accepted.
+``drop_states`` is fault injection: a seeded fraction of the states received is
+discarded as if lost on the link (the plant's timeout and resend recover).
 
 Run with ``ros2 run ncs_ltl controller --ros-args --params-file config/controller.yaml``,
 ``ncs-ltl-controller --ros-args ...`` or ``python -m ncs_ltl.ros.controller_node --ros-args ...``.
@@ -27,36 +43,52 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import sys
 import time
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-from rclpy.node import Node
-from rclpy.task import Future
 
 from ..abstraction.system import load_abstraction
 from ..control import SelfTriggeredController
 from ..control.optimized import STRATEGIES
 from ..errors import PlanningError
 from . import messages as M
-from .common import Announcer, NodeParameterError, Param, declare, file_param, finish, run_node, scenario_for
+from .common import (
+    EXIT_PLANT_LOST, Announcer, NcsNode, NodeParameterError, Param, file_param, finish_when, run_node, scenario_for,
+)
+
+#: Largest prediction horizon accepted (the reach-set supports are tabulated up to it for every tube).
+MAX_HORIZON = 200
 
 PARAMS = (
-    Param("abstraction", "out/abstraction.json", "abstraction file written by 'ncs-ltl abstract'"),
+    Param("abstraction", "out/abstraction.json", "abstraction file written by 'ncs-ltl abstract'", required=True),
     Param("scenario", "", "scenario file to check the abstraction against ('' = the one stored in it)"),
-    Param("formula", "G(F p1 & F p2 & F p3 & F p4)", "LTL formula (Spot syntax) to plan for, or phi1/phi2/phi3"),
+    Param("formula", "G(F p1 & F p2 & F p3 & F p4)", "LTL formula (Spot syntax) to plan for, or phi1/phi2/phi3",
+          required=True),
     Param("plan", "", "plan file (JSON with prefix and cycle, as 'ncs-ltl plan --json' prints); '' = plan the formula"),
-    Param("horizon", 0, "prediction horizon H (0 = the scenario's; 1 = periodic)", minimum=0),
+    Param("horizon", 0, "prediction horizon H (0 = the scenario's; 1 = periodic)", minimum=0, maximum=MAX_HORIZON),
     Param("strategy", "interpolation", "packet inputs: 'interpolation' (the paper's Algorithm 1) or 'optimized' "
-                                       "(an LP picks inputs for the longest silence; same trigger test and guarantee)"),
-    Param("exit_on_done", True, "exit when the plant announces the end of the run"),
-    Param("resume", False, "accept a first state at any step (a controller restarted mid-run), not only k = 0"),
-    Param("drop_states", 0.0, "fault injection: fraction of received states discarded as if lost", minimum=0),
-    Param("drop_seed", 0, "seed of the drop_states draws", minimum=0),
+          "(an LP picks inputs for the longest silence; same trigger test and guarantee)",
+          choices=tuple(STRATEGIES)),
+    Param("exit_on_done", True, "exit when the plant announces the end of the run", dynamic=True),
+    Param("resume", False, "join a run already under way (a controller restarted mid-run), not a waiting plant"),
+    Param("run_id", "", "pair only with the plant of this run ('' = the first plant that fits)"),
+    Param("key_file", "", "shared key file: authenticate every state, packet and announcement (HMAC-SHA256); "
+          "'' = no authentication"),
+    Param("plant_timeout", 5.0, "seconds without a state, announcement or heartbeat of the plant before exiting",
+          minimum=0.1, maximum=3600, dynamic=True),
+    Param("match_timeout", 60.0, "seconds to wait for a plant to pair with before exiting",
+          minimum=0.1, maximum=86400, dynamic=True),
+    Param("done_timeout", 10.0, "seconds to wait, after the end of the run, for a recorder to close its bag",
+          minimum=0, maximum=3600),
+    Param("drop_states", 0.0, "fault injection: fraction of received states discarded as if lost",
+          minimum=0, maximum=0.99, dynamic=True),
+    Param("drop_seed", 0, "seed of the drop_states draws", minimum=0, maximum=2 ** 63 - 1),
 )
+
+SUMMARY = "The controller: answers each state of its plant with an input packet (Algorithm 1)."
 
 
 def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ...], tuple[str, ...], str]:
@@ -64,10 +96,12 @@ def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ..
     from ..planning.ltl import accepts
 
     try:
+        if path.stat().st_size > 1 << 20:
+            raise ValueError("too large")
         d = json.loads(path.read_text())
         prefix, cycle = tuple(str(r) for r in d["prefix"]), tuple(str(r) for r in d["cycle"])
         formula = str(d.get("formula") or formula)
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, RecursionError):
         raise NodeParameterError(f"parameter 'plan': {path}: not a plan file (JSON with prefix and cycle)") from None
     if not cycle:
         raise NodeParameterError(f"parameter 'plan': {path}: the cycle is empty")
@@ -94,7 +128,7 @@ def resolve_formula(text: str) -> str:
     return named_formula(text)[1]
 
 
-class ControllerNode(Node):
+class ControllerNode(NcsNode):
     """The networked controller (see the module docstring).
 
     Parameters
@@ -103,18 +137,18 @@ class ControllerNode(Node):
         Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides``, ``cli_args``).
     """
 
-    def __init__(self, **kwargs: Any) -> None:
-        super().__init__("controller", **kwargs)
-        self.done = Future()
-        self._t_created_ns = time.time_ns()
-        p = declare(self, PARAMS)
-        self.params = p
+    KIND = "controller"
+    PARAMS = PARAMS
+
+    def setup(self) -> None:
+        p = self.params
         path = file_param(p["abstraction"], "abstraction")
         self.abstraction = load_abstraction(path)
         self.abstraction_path = path.resolve()
         self.abstraction_sha256 = hashlib.sha256(path.read_bytes()).hexdigest()
         self.scenario = scenario_for(p["scenario"], self.abstraction.scenario_raw)
         self.abstraction.check_scenario(self.scenario)
+        self.key = M.read_key_file(p["key_file"]) if p["key_file"] else None
         horizon = p["horizon"] or self.scenario.horizon
         if p["plan"]:
             prefix, cycle, formula = load_plan(file_param(p["plan"], "plan"), self.abstraction,
@@ -129,103 +163,220 @@ class ControllerNode(Node):
                 raise NodeParameterError(f"parameter 'formula': {exc}") from None
             prefix, cycle = pl.prefix, pl.cycle
         self.formula, self.prefix, self.cycle, self.horizon = formula, tuple(prefix), tuple(cycle), horizon
-        if p["strategy"] not in STRATEGIES:
-            raise NodeParameterError(f"parameter 'strategy': expected one of {', '.join(STRATEGIES)}, "
-                                     f"got {p['strategy']!r}")
         self.strategy = p["strategy"]
         self.controller = SelfTriggeredController(self.abstraction, prefix, cycle, horizon, scenario=self.scenario,
                                                   strategy=self.strategy)
         self.period_ns = M.step_period_ns(self.scenario.model.period)
 
+        self.run_id: str | None = None  # the plant run this controller is paired with
+        self.binding: M.Binding | None = None
+        self.resume_mode = p["resume"]
+        self.any_first = p["resume"]  # accept a first state at any step (a run under way)
         self.last_k: int | None = None
-        self.last_seq: int | None = None
         self.next_comm_step: int | None = None
         self.last_packet: Any = None
         self.plant_holds_late = False  # the plant announced real time with late packets held: see check_state
-        if p["drop_states"] >= 1.0:
-            raise NodeParameterError(f"parameter 'drop_states': must be below 1, got {p['drop_states']!r}")
+        self.plant_info: dict[str, Any] = {}
+        self.recorders: set[str] = set()
+        self.recorder_seen: dict[str, float] = {}  # recorder instance -> when it last announced itself
+        self.closed_by: set[str] = set()
         self._drop_rng = np.random.default_rng(p["drop_seed"])
         self.counters: dict[str, Any] = {"states_received": 0, "states_accepted": 0, "resends_answered": 0,
                                          "packets_sent": 0, "outside_tube": 0, "dropped": 0,
-                                         "rejected": M.counters_template()}
+                                         "rejected": M.counters_template(), "foreign": M.SourceCounts(),
+                                         "foreign_announcements": M.SourceCounts()}
 
         self.packet_pub = self.create_publisher(M.message_class(M.TYPE_PACKET), M.TOPIC_PACKET,
-                                                M.qos_profile(M.TOPIC_PACKET))
+                                                M.writer_qos(M.TOPIC_PACKET))
         self.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_STATE, self.on_state,
                                  M.qos_profile(M.TOPIC_STATE))
         self.create_subscription(M.message_class(M.TYPE_RUN_INFO), M.TOPIC_RUN_INFO, self.on_info,
                                  M.qos_profile(M.TOPIC_RUN_INFO))
-        self.announcer = Announcer(self, "controller", self.period_ns)
+        self.announcer = Announcer(self, key=self.key, stamp=self._t_ns)
         self._matched = -1
-        self._match_timer = self.create_timer(0.05, self._announce_matches)
+        self._t_created = time.monotonic()
+        self._last_heard = time.monotonic()
+        self._unpaired_since = time.monotonic()
+        self._finishing = False
+        self._match_timer = self.steady_timer(0.05, self._announce_matches)
+        self._live_timer = self.steady_timer(0.1, self._check_alive)
         self.get_logger().info(
-            f"plan {' '.join(self.prefix)} ({' '.join(self.cycle)})^w for {self.formula!r}, H = {horizon}, "
-            f"abstraction {self.abstraction_path.name} ({self.abstraction_sha256[:12]})")
+            f"instance {self.instance}: plan {' '.join(self.prefix)} ({' '.join(self.cycle)})^w for "
+            f"{self.formula!r}, H = {horizon}, abstraction {self.abstraction_path.name} "
+            f"({self.abstraction_sha256[:12]})" + (", authenticated" if self.key else "")
+            + ("; joining a run under way" if self.resume_mode else "; waiting for a plant"))
 
-    # ------------------------------------------------------------ announcements
+    def _t_ns(self) -> int:
+        return (self.last_k or 0) * self.period_ns
+
+    # ------------------------------------------------------------ announcements and pairing
     def describe(self) -> dict[str, Any]:
         return {
-            "scenario_digest": self.scenario.digest, "abstraction_path": str(self.abstraction_path),
-            "abstraction_sha256": self.abstraction_sha256, "formula": self.formula,
-            "plan": {"prefix": list(self.prefix), "cycle": list(self.cycle)}, "horizon": self.horizon,
-            "strategy": self.strategy, "period_ns": self.period_ns, "packet_subscribers": self._matched,
-            "instance": f"{os.getpid()}@{self._t_created_ns}", "resume": self.params["resume"],
+            "run_id": self.run_id or "", "scenario_digest": self.scenario.digest,
+            "abstraction_path": str(self.abstraction_path), "abstraction_sha256": self.abstraction_sha256,
+            "formula": self.formula, "plan": {"prefix": list(self.prefix), "cycle": list(self.cycle)},
+            "horizon": self.horizon, "strategy": self.strategy, "period_ns": self.period_ns,
+            "packet_subscribers": self._matched, "resume": self.resume_mode,
+            "authenticated": self.key is not None,
         }
 
+    def _fits(self, values: dict[str, Any]) -> str | None:
+        """Why a plant announcement does not fit this controller (None when it does)."""
+        if values.get("scenario_digest") != self.scenario.digest:
+            return "another scenario"
+        sha = values.get("abstraction_sha256")
+        if sha and sha != self.abstraction_sha256:
+            return "another abstraction"
+        if bool(values.get("authenticated")) != (self.key is not None):
+            return "authentication differs"
+        return None
+
+    def _pair(self, run: str, values: dict[str, Any], event: str) -> None:
+        self.run_id = run
+        self.binding = M.Binding(run, controller=self.instance)
+        self.plant_info = values
+        self.plant_holds_late = values.get("late_packet") == "hold"
+        self._last_heard = time.monotonic()
+        self._matched = self.packet_pub.get_subscription_count()
+        self.announcer.announce(event, self.describe())
+        self.get_logger().info(f"paired with the plant of run {run} ({event})")
+
+    def _unpair(self, why: str) -> None:
+        self.get_logger().info(f"run {self.run_id}: {why}; standing by for another plant")
+        self.run_id, self.binding = None, None
+        self.last_k = self.next_comm_step = self.last_packet = None
+        self._unpaired_since = time.monotonic()
+
     def _announce_matches(self) -> None:
+        if self.run_id is None or self.done.done():
+            return
         count = self.packet_pub.get_subscription_count()
         if count != self._matched:
             self._matched = count
-            self.announcer.announce("ready", self.describe())
-        if self.last_k is not None:
-            self._match_timer.cancel()  # the run has started: the plant no longer needs these
+            self.announcer.announce("resume" if self.resume_mode else "ready", self.describe())
 
-    # ------------------------------------------------------------ callbacks
+    def on_info(self, msg: Any) -> None:
+        try:
+            node, event, values = M.info_from_msg(msg)
+        except M.MessageError:
+            self.counters["foreign_announcements"].add(M.UNBOUND)
+            return
+        if node == "controller":
+            return
+        run = M.info_run(values)
+        if self.key is not None and not M.info_authentic(msg, self.key):
+            self.counters["foreign_announcements"].add(f"{node} {values.get('instance', '?')} (bad or missing tag)")
+            return
+        if node == "recorder":
+            if run and run == self.run_id:
+                inst = str(values.get("instance", ""))
+                self.recorder_seen[inst] = time.monotonic()
+                (self.closed_by if event == "closed" else self.recorders).add(inst)
+            return
+        if node != "plant" or self.done.done():
+            return
+        if self.run_id is None:
+            if self.params["run_id"] and run != self.params["run_id"]:
+                return
+            wanted = ("start", "paired", "resumed") if self.resume_mode else ("waiting", "resumed")
+            if event in wanted and run and self._fits(values) is None:
+                self._pair(run, values, "resume" if self.resume_mode else "ready")
+            return
+        if run != self.run_id:
+            return
+        self._last_heard = time.monotonic()
+        if event == "start":
+            chosen = values.get("controller")
+            if chosen and chosen != self.instance and not self.resume_mode:
+                self._unpair(f"the plant paired with controller {chosen}")
+            else:
+                self.plant_holds_late = self.plant_holds_late or values.get("late_packet") == "hold"
+        elif event == "paired" and values.get("replaces") == self.instance:
+            self._unpair(f"the plant re-paired with controller {values.get('controller')}")
+        elif event == "resumed":  # the plant was restarted from the bag: answer from whatever step it sends
+            self.last_k = self.next_comm_step = self.last_packet = None
+            self.any_first = True
+            self.plant_info = values
+            self.announcer.announce("resume" if self.resume_mode else "ready", self.describe())
+        elif event in ("done", "failed"):
+            self._end(values)
+
+    def _end(self, values: dict[str, Any]) -> None:
+        if self._finishing:
+            return
+        self._finishing = True
+        k = values.get("counters", {}).get("transmissions")
+        self.announcer.announce("done", {**self.describe(), "counters": self._counters()})
+        self.get_logger().info(f"run {self.run_id} over: {self.counters['packets_sent']} packets sent, "
+                               f"{sum(self.counters['rejected'].values())} states rejected, "
+                               f"{sum(self.counters['foreign'].values())} foreign states refused"
+                               + (f" ({k} transmissions)" if k is not None else ""))
+        if self.params["exit_on_done"]:
+            finish_when(self, 0, self._confirmed, self.params["done_timeout"],
+                        lambda: self.announcer.announce("bye", {"run_id": self.run_id or ""}))
+
+    def _confirmed(self) -> bool:
+        """A live recorder of the run has closed its bag (it holds every packet sent), or no recorder is alive."""
+        alive = [i for i, t in self.recorder_seen.items() if time.monotonic() - t < 3.0]
+        return bool(self.closed_by) or not alive
+
+    def _counters(self) -> dict[str, Any]:
+        return {**self.counters, "foreign": dict(self.counters["foreign"]),
+                "foreign_announcements": dict(self.counters["foreign_announcements"])}
+
+    def _check_alive(self) -> None:
+        if self.done.done() or self._finishing:
+            return
+        now = time.monotonic()
+        if self.run_id is not None and now - self._last_heard > self.params["plant_timeout"]:
+            self.error_line(f"the plant of run {self.run_id} has been silent for {self.params['plant_timeout']:g} s "
+                            f"(no state, no announcement, no heartbeat): exiting")
+            self.announcer.announce("done", {**self.describe(), "counters": self._counters(),
+                                             "reason": "plant silent"})
+            finish_when(self, EXIT_PLANT_LOST, None, 0, linger=0.2)
+        elif self.run_id is None and now - self._unpaired_since > self.params["match_timeout"]:
+            self.error_line(f"no plant to pair with within {self.params['match_timeout']:g} s (is one running on "
+                            f"this ROS_DOMAIN_ID and namespace, with the same abstraction?)")
+            finish_when(self, EXIT_PLANT_LOST, None, 0)
+
+    # ------------------------------------------------------------ states
     def on_state(self, msg: Any) -> None:
         """One state in, at most one packet out (the pure controller behind a check)."""
         if self.params["drop_states"] and self._drop_rng.random() < self.params["drop_states"]:
             self.counters["dropped"] += 1  # fault injection: lost on the link, never seen
             return
         self.counters["states_received"] += 1
-        verdict = M.check_state(msg, M.StateExpectation(self.last_k, self.last_seq, self.next_comm_step,
-                                                        self.controller.n, self.params["resume"],
-                                                        self.plant_holds_late), self.period_ns)
+        verdict = M.check_state(msg, M.StateExpectation(self.last_k, self.next_comm_step, self.controller.n,
+                                                        self.any_first, self.plant_holds_late, self.run_id or "",
+                                                        self.key), self.period_ns)
+        if isinstance(verdict, M.Foreign):
+            self.counters["foreign"].add(verdict.source)
+            self.debug(lambda: f"state refused: {verdict}")
+            return
+        self._last_heard = time.monotonic()
         if isinstance(verdict, M.Rejection):
             self.counters["rejected"][verdict.reason] += 1
             self.get_logger().warning(f"state rejected: {verdict}")
             return
         resend = verdict.k == self.last_k  # same answer: the controller is a pure function of (k, x_k)
         pkt = self.last_packet if resend else self.controller.packet(verdict.k, verdict.x)
-        self.last_k, self.last_seq = verdict.k, verdict.seq
+        self.last_k = verdict.k
         self.next_comm_step, self.last_packet = pkt.next_comm_step, pkt
         self.counters["states_accepted"] += 1
         self.counters["resends_answered"] += int(resend)
         self.counters["outside_tube"] += int(pkt.status != "ok" and not resend)
         if pkt.status != "ok" and not resend:
             self.get_logger().warning(f"step {verdict.k}: {pkt.reason}")
-        # The packet's sequence number is its state's: increasing, and continued by a restarted controller.
-        self.packet_pub.publish(M.packet_to_msg(verdict.k, verdict.seq, pkt.inputs, self.period_ns))
+        assert self.binding is not None
+        self.packet_pub.publish(M.packet_to_msg(verdict.k, pkt.inputs, self.period_ns, self.binding, self.key))
         self.counters["packets_sent"] += 1
-
-    def on_info(self, msg: Any) -> None:
-        try:
-            node, event, values = M.info_from_msg(msg)
-        except M.MessageError:
-            return
-        if node == "plant" and event == "start":
-            self.plant_holds_late = values.get("late_packet") == "hold"
-        if node == "plant" and event in ("done", "failed") and not self.done.done():
-            self.announcer.announce("done", {**self.describe(), "counters": self.counters},
-                                    k=int(values.get("steps", 0)) if isinstance(values.get("steps"), int) else 0)
-            self.get_logger().info(f"run over: {self.counters['packets_sent']} packets sent, "
-                                   f"{sum(self.counters['rejected'].values())} states rejected")
-            if self.params["exit_on_done"]:
-                finish(self, self.done, 0, [self.announcer.publisher])
+        self.debug(lambda: f"state k = {verdict.k} answered" + (" again (resend)" if resend else "")
+                           + f": l* = {pkt.inputs.shape[0]}, next state at k = {pkt.next_comm_step}")
 
 
 def main(args: Sequence[str] | None = None) -> int:
     """``ros2 run ncs_ltl controller`` / ``ncs-ltl-controller``."""
-    return run_node("controller", lambda a: ControllerNode(), args)
+    return run_node(lambda argv: ControllerNode(), args, kind="controller", params=PARAMS, summary=SUMMARY)
 
 
 if __name__ == "__main__":

@@ -125,12 +125,16 @@ class NodeGraph:
     def log_path(self, name: str) -> Path:
         return self.logdir / f"{name}.log"
 
-    def start(self, name: str, kind: str, *args: str, **params: Any) -> subprocess.Popen:
+    def start(self, name: str, kind: str, *args: str, namespace: str = "", remap: Mapping[str, str] | None = None,
+              **params: Any) -> subprocess.Popen:
         """Start node ``kind`` (a key of :data:`NODES`) as process ``name`` with ``-p key:=value`` parameters.
 
         ``args`` go before ``--ros-args`` (the replay node's bag and ``--rate``).
-        A name already used by a finished process may be reused (a restart);
-        its log is then appended to.
+        ``namespace`` puts the node (and its relative topics) under ``/namespace``;
+        there the clock is the namespace's own (``/clock`` is remapped to
+        ``clock``), so that systems side by side do not share one. A name already
+        used by a finished process may be reused (a restart); its log is then
+        appended to.
         """
         if kind not in NODES:
             raise NetworkError(f"node kind {kind!r}: not one of {', '.join(NODES)}")
@@ -138,6 +142,11 @@ class NodeGraph:
         if old is not None and old.poll() is None:
             raise NetworkError(f"node {name!r} is already running (pid {old.pid})")
         cmd = [sys.executable, "-m", NODES[kind], *map(str, args), "--ros-args"]
+        rules = dict(remap or {})
+        if namespace:
+            rules = {"__ns": "/" + namespace.strip("/"), "/clock": "clock", **rules}
+        for lhs, rhs in rules.items():
+            cmd += ["-r", f"{lhs}:={rhs}"]
         for key, value in params.items():
             cmd += ["-p", f"{key}:={_ros_value(value)}"]
         with open(self.log_path(name), "a" if old is not None else "w") as log:
@@ -274,7 +283,7 @@ def run_network(abstraction_path: str | Path, formula: str = "phi1", *, bag: str
                 seed: int = 0, disturbance: str = "uniform", time_scale: float = 0.0, domain_id: int | None = None,
                 logdir: str | Path | None = None, overwrite: bool = False,
                 extra_params: Mapping[str, Mapping[str, Any]] | None = None, timeout: float = 300.0,
-                check: bool = True) -> NetworkRun:
+                check: bool = True, namespace: str = "", key_file: str | Path | None = None) -> NetworkRun:
     """Run recorder, controller and plant as three processes until the plant's last step, then collect them.
 
     Parameters
@@ -295,6 +304,10 @@ def run_network(abstraction_path: str | Path, formula: str = "phi1", *, bag: str
         Replace an existing bag folder.
     extra_params : mapping, optional
         More parameters per node: ``{"plant": {"packet_timeout": 0.1}, "controller": {...}, "recorder": {...}}``.
+    namespace : str
+        Run the three nodes under ``/namespace`` (topics ``/namespace/ncs/...``, clock ``/namespace/clock``).
+    key_file : path, optional
+        Shared key file: the plant, the controller and the recorder authenticate every message.
     timeout : float
         Seconds for the whole run; past it every node is stopped and :class:`NetworkError` raised.
     check : bool
@@ -313,17 +326,19 @@ def run_network(abstraction_path: str | Path, formula: str = "phi1", *, bag: str
     unknown = set(extra) - {"plant", "controller", "recorder"}
     if unknown:
         raise NetworkError(f"extra_params: unknown node {sorted(unknown)[0]!r} (plant, controller, recorder)")
+    keyed = {"key_file": Path(key_file).expanduser().resolve()} if key_file else {}
     params = {
-        "recorder": {"bag": bag, "overwrite": overwrite, **extra.get("recorder", {})},
-        "controller": {"abstraction": abstraction, "formula": formula, **extra.get("controller", {})},
+        "recorder": {"bag": bag, "overwrite": overwrite, "use_sim_time": True, **keyed, **extra.get("recorder", {})},
+        "controller": {"abstraction": abstraction, "formula": formula, "use_sim_time": True, **keyed,
+                       **extra.get("controller", {})},
         "plant": {"abstraction": abstraction, "steps": steps, "seed": seed, "disturbance": disturbance,
-                  "time_scale": float(time_scale), **extra.get("plant", {})},
+                  "time_scale": float(time_scale), "formula": formula, **keyed, **extra.get("plant", {})},
     }
     t0 = time.monotonic()
     graph = NodeGraph(domain_id, logdir)
     try:
         for name in ("recorder", "controller", "plant"):
-            graph.start(name, name, **params[name])
+            graph.start(name, name, namespace=namespace, **params[name])
         codes, first_failed = _supervise(graph, t0 + timeout)
     except KeyboardInterrupt:
         graph.close()
