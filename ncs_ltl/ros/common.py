@@ -267,6 +267,7 @@ def _user_args(argv: Sequence[str]) -> list[str]:
 def run_node(make: Callable[[list[str]], NcsNode], args: Sequence[str] | None, *, kind: str, params: Sequence[Param],
              summary: str, positional: str = "", prog: str | None = None) -> int:
     """A node's main(): ``--help``, the command line checked, then the node supervised (module docstring)."""
+    logging_to_stdout()
     argv = list(sys.argv if args is None else args)
     prog = prog or kind
     if any(a in ("-h", "--help") for a in _user_args(argv)):
@@ -292,10 +293,19 @@ def _trace(what: str) -> None:
         print(f"[trace] {time.time():.3f} {what}", flush=True)
 
 
-def _run_child(make: Callable[[list[str]], NcsNode], argv: list[str], prog: str,
-               declare_status: Callable[[int], None]) -> int:
+def logging_to_stdout() -> None:
+    """Send rcutils' console lines to stdout, line-buffered, unless the user chose otherwise.
+
+    Read once, when rcutils logging starts (``rclpy.init``, or any rcl call such
+    as ``remove_ros_args``): call it first thing in a node's main().
+    """
     os.environ.setdefault("RCUTILS_LOGGING_USE_STDOUT", "1")
     os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "1")
+
+
+def _run_child(make: Callable[[list[str]], NcsNode], argv: list[str], prog: str,
+               declare_status: Callable[[int], None]) -> int:
+    logging_to_stdout()
     try:
         rclpy.init(args=argv)
     except Exception as exc:  # noqa: BLE001 - rcl's RCLError: whatever the command-line check did not catch

@@ -364,9 +364,13 @@ def check_command_line(argv: Sequence[str], node: str, params: Sequence[Param]) 
                     unknown_names(names, params, node)
                 except NodeParameterError as exc:
                     raise NodeParameterError(f"--params-file {path}: {exc}") from None
+    given: dict[str, str] = {}
     for pname, text in ros.overrides:
         unknown_names([pname], params, node)
         load_yaml_text(text, f"parameter {pname!r}")
+        if given.get(pname, text) != text:  # rcl would keep the first when the types differ, the last otherwise
+            raise NodeParameterError(f"parameter {pname!r}: given twice with -p ({given[pname]!r}, then {text!r})")
+        given[pname] = text
     return ros
 
 

@@ -31,7 +31,7 @@ from rclpy.utilities import remove_ros_args
 from ..errors import NcsLtlError
 from . import messages as M
 from .bag import read_bag
-from .common import NcsNode, NodeParameterError, Param, finish_when, run_node
+from .common import NcsNode, NodeParameterError, Param, finish_when, logging_to_stdout, run_node
 
 PARAMS = (
     Param("bag", "", "bag folder (or .mcap file) to replay"),
@@ -177,6 +177,7 @@ class ReplayNode(NcsNode):
 
 def main(args: Sequence[str] | None = None) -> int:
     """``ros2 run ncs_ltl replay <bag> [--rate R]`` / ``ncs-ltl-replay <bag>``."""
+    logging_to_stdout()  # before remove_ros_args, which starts rcutils logging
     argv = list(sys.argv if args is None else args)
     user = remove_ros_args(argv)[1:]
     if any(a in ("-h", "--help") for a in user):
