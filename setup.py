@@ -28,6 +28,8 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
+        ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
+        ("share/" + package_name + "/security", sorted(glob("security/*.xml"))),
         # Executables for 'ros2 run ncs_ltl <node>', which looks in lib/<package>.
         ("lib/" + package_name, sorted(glob("scripts/ros/*"))),
     ],

@@ -27,7 +27,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping
+from typing import Any, Iterable, Mapping, Sequence
 
 from ..errors import NcsLtlError
 
@@ -153,6 +153,19 @@ class NodeGraph:
             try:
                 proc = subprocess.Popen(cmd, env=self.env, cwd=self.logdir, stdout=log, stderr=subprocess.STDOUT,
                                         stdin=subprocess.DEVNULL)
+            except OSError as exc:
+                raise NetworkError(f"cannot start {name}: {exc.strerror}") from None
+        self.procs[name], self.kinds[name] = proc, kind
+        return proc
+
+    def start_command(self, name: str, kind: str, ros_args: Sequence[str]) -> subprocess.Popen:
+        """Start node ``kind`` as process ``name`` with a ready-made argument list (a launch file's, say)."""
+        if kind not in NODES:
+            raise NetworkError(f"node kind {kind!r}: not one of {', '.join(NODES)}")
+        with open(self.log_path(name), "w") as log:
+            try:
+                proc = subprocess.Popen([sys.executable, "-m", NODES[kind], *map(str, ros_args)], env=self.env,
+                                        cwd=self.logdir, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
             except OSError as exc:
                 raise NetworkError(f"cannot start {name}: {exc.strerror}") from None
         self.procs[name], self.kinds[name] = proc, kind
