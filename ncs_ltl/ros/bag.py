@@ -852,6 +852,7 @@ def load_run(path: str | Path, key: bytes | None = None) -> RecordedRun:
                 1 for bm in by_role[M.TOPIC_GROUND_TRUTH] if f"run_{r}/".encode() in bm.data))
     infos = []
     authenticated = False
+    plant_set: set[str] = set()
     for (node, event, values), msg in raw_infos:
         if M.info_run(values) != run_id or not run_id:
             count(f"{node} {values.get('instance', '?')} (run {M.info_run(values) or 'none'})", M.TOPIC_RUN_INFO)
@@ -859,11 +860,17 @@ def load_run(path: str | Path, key: bytes | None = None) -> RecordedRun:
         if key is not None and not M.info_authentic(msg, key):
             count(f"{node} {values.get('instance', '?')} (bad or missing tag)", M.TOPIC_RUN_INFO)
             continue
+        inst = str(values.get("instance", ""))
+        if node == "plant" and event in ("waiting", "resumed"):
+            plant_set.add(inst)
+        elif node == "plant" and inst not in plant_set:  # a plant's word counts only from a plant of the run
+            count(f"plant {inst} (not a plant instance of run {run_id})", M.TOPIC_RUN_INFO)
+            continue
         if node == "plant" and values.get("authenticated"):
             authenticated = True
         infos.append((node, event, values))
     plants = tuple(dict.fromkeys(str(v.get("instance", "")) for n, e, v in infos
-                                 if n == "plant" and e in ("waiting", "resumed", "start")))
+                                 if n == "plant" and e in ("waiting", "resumed")))
     controllers = tuple(dict.fromkeys(str(v.get("controller", "")) for n, e, v in infos
                                       if n == "plant" and e in ("start", "paired") and v.get("controller")))
 
@@ -883,6 +890,8 @@ def load_run(path: str | Path, key: bytes | None = None) -> RecordedRun:
         period_ns = M.step_period_ns(scenario_from_dict(abstraction_json["scenario"]).model.period)
     if period_ns is None:
         raise BagError(f"{bag.path}: no plant or controller announcement and no abstraction: not a run of ncs_ltl")
+
+    counts_seen: dict[tuple[str, str], set[int]] = {}
 
     def classify(role: str, fn: Any, kind: str) -> tuple:
         own = []
@@ -908,10 +917,15 @@ def load_run(path: str | Path, key: bytes | None = None) -> RecordedRun:
             except M.MessageError as exc:
                 count(f"{binding.source} ({exc.reason})", role)
                 continue
-            if key is not None:
-                if not M.tag_ok(key, kind, msg):
-                    count(M.source_of(binding, bad_tag=True), role)
+            if (key is not None and not M.tag_ok(key, kind, msg)) or (authenticated and not binding.tag):
+                count(M.source_of(binding, bad_tag=True), role)  # the run's own always carry a valid tag
+                continue
+            if binding.tag:  # a tagged run: the second message with one sender's count is a replay
+                seen = counts_seen.setdefault((role, binding.sender), set())
+                if binding.count in seen:
+                    count(binding.source + " (replayed)", role)
                     continue
+                seen.add(binding.count)
             own.append(type(dec)(**{**dec.__dict__, "seq": m.sequence}))
         return tuple(own), tuple(kept_foreign)
 

@@ -169,6 +169,9 @@ class ControllerNode(NcsNode):
         self.period_ns = M.step_period_ns(self.scenario.model.period)
 
         self.run_id: str | None = None  # the plant run this controller is paired with
+        self.plant_instances: set[str] = set()  # the plant processes that announced themselves for that run
+        self.state_counts: dict[str, int] = {}  # plant instance -> count of its last state accepted (tagged runs)
+        self.packet_count = 0
         self.binding: M.Binding | None = None
         self.resume_mode = p["resume"]
         self.any_first = p["resume"]  # accept a first state at any step (a run under way)
@@ -233,6 +236,7 @@ class ControllerNode(NcsNode):
 
     def _pair(self, run: str, values: dict[str, Any], event: str) -> None:
         self.run_id = run
+        self.plant_instances = {str(values.get("instance", ""))}
         self.binding = M.Binding(run, controller=self.instance)
         self.plant_info = values
         self.plant_holds_late = values.get("late_packet") == "hold"
@@ -283,6 +287,12 @@ class ControllerNode(NcsNode):
                 self._pair(run, values, "resume" if self.resume_mode else "ready")
             return
         if run != self.run_id:
+            return
+        inst = str(values.get("instance", ""))
+        if event in ("waiting", "resumed"):
+            self.plant_instances.add(inst)
+        elif inst not in self.plant_instances:  # the run's word only from a plant instance of the run
+            self.counters["foreign_announcements"].add(f"plant {inst} (not a plant instance of run {run})")
             return
         self._last_heard = time.monotonic()
         if event == "start":
@@ -348,7 +358,8 @@ class ControllerNode(NcsNode):
         self.counters["states_received"] += 1
         verdict = M.check_state(msg, M.StateExpectation(self.last_k, self.next_comm_step, self.controller.n,
                                                         self.any_first, self.plant_holds_late, self.run_id or "",
-                                                        self.key), self.period_ns)
+                                                        self.key, frozenset(self.plant_instances),
+                                                        self.state_counts), self.period_ns)
         if isinstance(verdict, M.Foreign):
             self.counters["foreign"].add(verdict.source)
             self.debug(lambda: f"state refused: {verdict}")
@@ -358,6 +369,8 @@ class ControllerNode(NcsNode):
             self.counters["rejected"][verdict.reason] += 1
             self.get_logger().warning(f"state rejected: {verdict}")
             return
+        if verdict.binding is not None and verdict.binding.tag:
+            self.state_counts[verdict.binding.plant] = verdict.binding.count
         resend = verdict.k == self.last_k  # same answer: the controller is a pure function of (k, x_k)
         pkt = self.last_packet if resend else self.controller.packet(verdict.k, verdict.x)
         self.last_k = verdict.k
@@ -368,7 +381,9 @@ class ControllerNode(NcsNode):
         if pkt.status != "ok" and not resend:
             self.get_logger().warning(f"step {verdict.k}: {pkt.reason}")
         assert self.binding is not None
-        self.packet_pub.publish(M.packet_to_msg(verdict.k, pkt.inputs, self.period_ns, self.binding, self.key))
+        self.packet_count += 1
+        self.packet_pub.publish(M.packet_to_msg(verdict.k, pkt.inputs, self.period_ns, self.binding, self.key,
+                                                count=self.packet_count))
         self.counters["packets_sent"] += 1
         self.debug(lambda: f"state k = {verdict.k} answered" + (" again (resend)" if resend else "")
                            + f": l* = {pkt.inputs.shape[0]}, next state at k = {pkt.next_comm_step}")

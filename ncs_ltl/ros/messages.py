@@ -21,15 +21,17 @@ names). Every message says which step it belongs to and which run it is part of:
   it paired with); everything else is *foreign*: refused, counted per source
   (:func:`source_of`), recorded as it came, never counted as the run's traffic.
 - **Authentication** (optional, for domains that are not trusted): with a shared
-  key the prefix ends in ``hmac_<64 hex>/``, an HMAC-SHA256 (:mod:`hmac`) over the
-  kind of message, the binding, ``k`` and the payload's float64 bytes
-  (:func:`tag`); announcements carry one in the value ``hmac``. Without the key
-  a tagged message cannot be forged, and an untagged one is not applied.
-- The sequence number is the one DDS gives every sample (rmw's
+  key the prefix ends in ``hmac_<n>_<64 hex>/``: the sender's message count ``n``
+  and an HMAC-SHA256 (:mod:`hmac`) over the kind of message, the binding, ``n``,
+  the stamp and the payload's float64 bytes (:func:`tag`); announcements carry
+  one in the value ``hmac``. Without the key a tagged message cannot be forged,
+  and an untagged one is not applied; a replayed one (its ``n`` not above the
+  sender's last) is refused as ``replayed``.
+- The sequence number is otherwise the one DDS gives every sample (rmw's
   ``publication_sequence_number``); the recorder stores it as the MCAP message's
   ``sequence``. Nothing in the protocol needs more: the controller is a pure
   function of ``(k, x_k)``, so a resend (same ``k``) is answered with the same
-  packet, and a replayed message is indistinguishable from a resend.
+  packet (and, without a key, a replayed message is indistinguishable from a resend).
 
 Topics (all RELIABLE, KEEP_LAST with the depth given, offered TRANSIENT_LOCAL:
 a subscriber that matches a writer late, such as the recorder and a restarted
@@ -203,7 +205,7 @@ REASONS = ("malformed", "nonfinite", "outside_U", "stale", "duplicate", "future"
 
 _ID = r"[0-9a-f]{16}"
 _TAG = r"[0-9a-f]{64}"
-_PREFIX_RE = re.compile(rf"^run_({_ID})/(?:plant_({_ID})/|ctl_({_ID})/)(?:hmac_({_TAG})/)?$")
+_PREFIX_RE = re.compile(rf"^run_({_ID})/(?:plant_({_ID})/|ctl_({_ID})/)(?:hmac_(\d{{1,19}})_({_TAG})/)?$")
 
 
 def new_id() -> str:
@@ -225,24 +227,31 @@ class Binding:
         The controller instance (packets; '' on the plant's messages).
     tag : str
         The HMAC-SHA256 tag in hex, '' when the run is not authenticated.
+    count : int
+        The sender's message count on the topic, covered by the tag (0 when not authenticated).
     """
 
     run: str
     plant: str = ""
     controller: str = ""
     tag: str = ""
+    count: int = 0
 
     def prefix(self) -> str:
         who = f"plant_{self.plant}/" if self.plant else f"ctl_{self.controller}/"
-        return f"run_{self.run}/{who}" + (f"hmac_{self.tag}/" if self.tag else "")
+        return f"run_{self.run}/{who}" + (f"hmac_{self.count}_{self.tag}/" if self.tag else "")
 
     @property
     def source(self) -> str:
         """The source this message counts under when it is foreign (no tag)."""
         return f"run {self.run} " + (f"plant {self.plant}" if self.plant else f"controller {self.controller}")
 
-    def with_tag(self, tag: str) -> "Binding":
-        return Binding(self.run, self.plant, self.controller, tag)
+    def with_tag(self, tag: str, count: int | None = None) -> "Binding":
+        return Binding(self.run, self.plant, self.controller, tag, self.count if count is None else count)
+
+    @property
+    def sender(self) -> str:
+        return self.plant or self.controller
 
 
 #: The source of a message with no binding (or no readable header).
@@ -260,7 +269,7 @@ def parse_names(names: Sequence[str], base: str) -> tuple[Binding | None, int]:
     m = _PREFIX_RE.match(prefix)
     if m is None:
         return None, len(names)
-    return Binding(m.group(1), m.group(2) or "", m.group(3) or "", m.group(4) or ""), len(names)
+    return Binding(m.group(1), m.group(2) or "", m.group(3) or "", m.group(5) or "", int(m.group(4) or 0)), len(names)
 
 
 def read_key_file(path: str) -> bytes:
@@ -286,7 +295,8 @@ def read_key_file(path: str) -> bytes:
 def tag(key: bytes, kind: str, binding: Binding, stamp_ns: int, *arrays: np.ndarray) -> str:
     """HMAC-SHA256 (hex) of a message: its kind, binding, stamp and payload (float64, little endian, with shapes)."""
     h = hmac.new(key, digestmod=hashlib.sha256)
-    h.update(f"ncs_ltl/1|{kind}|{binding.run}|{binding.plant}|{binding.controller}|{int(stamp_ns)}".encode())
+    h.update(f"ncs_ltl/1|{kind}|{binding.run}|{binding.plant}|{binding.controller}|{binding.count}|"
+             f"{int(stamp_ns)}".encode())
     for a in arrays:
         arr = np.ascontiguousarray(np.asarray(a, dtype="<f8"))
         h.update(f"|{arr.shape}|".encode())
@@ -447,11 +457,12 @@ def input_names(m: int, binding: Binding | None = None) -> list[str]:
 
 # ---------------------------------------------------------------- encode (rclpy messages)
 def state_to_msg(k: int, x: np.ndarray, period_ns: int, binding: Binding, key: bytes | None = None,
-                 u: np.ndarray | None = None, kind: str | None = None) -> Any:
+                 u: np.ndarray | None = None, kind: str | None = None, count: int = 0) -> Any:
     """A ``sensor_msgs/JointState`` for ``x_k``, bound and maybe tagged.
 
     ``u`` (the input applied) only on the ground-truth topic; ``kind`` (``state`` or
-    ``ground_truth``, what the tag covers) defaults to ``ground_truth`` when ``u`` is given.
+    ``ground_truth``, what the tag covers) defaults to ``ground_truth`` when ``u`` is given;
+    ``count`` is the sender's message count on the topic (tagged messages only).
     """
     JointState = message_class(TYPE_STATE)
     msg = JointState()
@@ -461,7 +472,8 @@ def state_to_msg(k: int, x: np.ndarray, period_ns: int, binding: Binding, key: b
     uv = np.zeros(0) if u is None else np.asarray(u, dtype=float)
     if key is not None:
         kind = kind or ("ground_truth" if u is not None else "state")
-        binding = binding.with_tag(tag(key, kind, binding, k * period_ns, xv, uv))
+        counted = binding.with_tag("", count)
+        binding = counted.with_tag(tag(key, kind, counted, k * period_ns, xv, uv))
     msg.name = state_names(xv.size, binding)
     msg.position = [float(v) for v in xv]
     if u is not None:
@@ -469,7 +481,8 @@ def state_to_msg(k: int, x: np.ndarray, period_ns: int, binding: Binding, key: b
     return msg
 
 
-def packet_to_msg(k: int, inputs: np.ndarray, period_ns: int, binding: Binding, key: bytes | None = None) -> Any:
+def packet_to_msg(k: int, inputs: np.ndarray, period_ns: int, binding: Binding, key: bytes | None = None,
+                  count: int = 0) -> Any:
     """A ``trajectory_msgs/JointTrajectory`` with one point per step of ``inputs`` (l*, m), bound and maybe tagged."""
     from builtin_interfaces.msg import Duration
     from trajectory_msgs.msg import JointTrajectoryPoint
@@ -480,7 +493,8 @@ def packet_to_msg(k: int, inputs: np.ndarray, period_ns: int, binding: Binding, 
     msg.header.frame_id = FRAME_ID
     U = np.asarray(inputs, dtype=float)
     if key is not None:
-        binding = binding.with_tag(tag(key, "packet", binding, k * period_ns, U))
+        counted = binding.with_tag("", count)
+        binding = counted.with_tag(tag(key, "packet", counted, k * period_ns, U))
     msg.joint_names = input_names(U.shape[1], binding)
     points = []
     for l, u in enumerate(U):
@@ -630,6 +644,9 @@ class PacketExpectation:
         The controller instance the plant is paired with ('' = none yet: every packet is foreign).
     key : bytes or None
         The shared key: packets must carry a valid tag.
+    last_count : int or None
+        The message count of the last packet accepted from the paired controller (tagged runs: a packet
+        whose count is not above it is a replay, refused).
     """
 
     waiting_k: int | None
@@ -640,18 +657,18 @@ class PacketExpectation:
     run: str = ""
     controller: str = ""
     key: bytes | None = None
+    last_count: int | None = None
 
 
-def _foreign(binding: Binding | None, run: str, who: str, expected: str) -> Foreign | None:
+def _foreign(binding: Binding | None, run: str, who: str, expected: str | frozenset) -> Foreign | None:
     if binding is None:
         return Foreign(UNBOUND)
     if binding.run != run:
         return Foreign(binding.source, f"another run (this is run {run})")
-    got = binding.controller if who == "controller" else binding.plant
-    if who == "controller" and got != expected:
+    if who == "controller" and binding.controller != expected:
         return Foreign(binding.source, f"not the paired controller {expected or '(none yet)'}")
-    if who == "plant" and not got:
-        return Foreign(binding.source, "not a plant's message")
+    if who == "plant" and (not binding.plant or (expected and binding.plant not in expected)):
+        return Foreign(binding.source, "not a plant instance that announced itself for the run")
     return None
 
 
@@ -677,6 +694,8 @@ def check_packet(msg: Any, expect: PacketExpectation, period_ns: int) -> PacketM
         return Rejection(exc.reason, exc.detail)
     if expect.key is not None and not tag_ok(expect.key, "packet", msg):
         return Foreign(source_of(binding, bad_tag=True))
+    if expect.key is not None and expect.last_count is not None and binding.count <= expect.last_count:
+        return Foreign(binding.source + " (replayed)", f"message {binding.count} after {expect.last_count}")
     if pkt.l_star > expect.horizon:
         return Rejection("malformed", f"{pkt.l_star} inputs, more than the horizon {expect.horizon}")
     outside = np.any(pkt.inputs @ expect.U.H.T > expect.U.b + TOL, axis=1)
@@ -715,6 +734,10 @@ class StateExpectation:
         The run the controller is paired with ('' = none yet: every state is foreign).
     key : bytes or None
         The shared key: states must carry a valid tag.
+    plants : frozenset of str
+        The plant instances that announced themselves for the run (empty = any instance of the run).
+    last_counts : mapping
+        Plant instance -> the message count of its last state accepted (tagged runs: replays are refused).
     """
 
     last_k: int | None
@@ -724,6 +747,8 @@ class StateExpectation:
     any_later: bool = False
     run: str = ""
     key: bytes | None = None
+    plants: frozenset = frozenset()
+    last_counts: Mapping[str, int] = field(default_factory=dict)
 
 
 def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg | Rejection | Foreign:
@@ -735,7 +760,7 @@ def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg 
     of the last state (same ``k``), which is answered again with the same packet.
     """
     binding = binding_of(msg)
-    foreign = _foreign(binding, expect.run, "plant", "")
+    foreign = _foreign(binding, expect.run, "plant", expect.plants)
     if foreign is not None:
         return foreign
     assert binding is not None
@@ -747,6 +772,9 @@ def check_state(msg: Any, expect: StateExpectation, period_ns: int) -> StateMsg 
         return Rejection(exc.reason, exc.detail)
     if expect.key is not None and not tag_ok(expect.key, "state", msg):
         return Foreign(source_of(binding, bad_tag=True))
+    last = expect.last_counts.get(binding.plant)
+    if expect.key is not None and last is not None and binding.count <= last:
+        return Foreign(binding.source + " (replayed)", f"message {binding.count} after {last}")
     if expect.last_k is None:
         if st.k != 0 and not expect.resume:
             return Rejection("future", f"first state is for step {st.k}, expected 0")

@@ -162,6 +162,8 @@ class PlantProtocol:
         self.binding = binding or M.Binding(M.new_id(), plant=M.new_id())
         self.key = key
         self.controller = ""  # the paired controller instance
+        self.sent_count = {"state": 0, "ground_truth": 0}  # messages sent per topic (tagged runs: in the tag)
+        self.packet_counts: dict[str, int] = {}  # controller -> count of its last packet accepted
         self.pending: deque[np.ndarray] = deque()
         self.next_comm_step = plant.k
         self.waiting_k: int | None = None
@@ -199,7 +201,7 @@ class PlantProtocol:
         """The state message to publish now (a transmission); the plant then waits for its packet."""
         k = self.plant.k
         self.waiting_k = k
-        msg = M.state_to_msg(k, self.plant.x, self.period_ns, self.binding, self.key)
+        msg = M.state_to_msg(k, self.plant.x, self.period_ns, self.binding, self.key, count=self._count("state"))
         self.counters["states_sent"] += 1
         self.counters["resends"] += int(resend)
         self.unanswered += 1
@@ -211,7 +213,8 @@ class PlantProtocol:
         """Validate a packet; an accepted one replaces the pending inputs (nothing refused is applied)."""
         self.counters["packets_received"] += 1
         verdict = M.check_packet(msg, M.PacketExpectation(self.waiting_k, self.last_k, self.m, self.U, self.horizon,
-                                                          self.binding.run, self.controller, self.key),
+                                                          self.binding.run, self.controller, self.key,
+                                                          self.packet_counts.get(self.controller)),
                                  self.period_ns)
         if isinstance(verdict, M.Foreign):
             self.counters["foreign"].add(verdict.source)
@@ -221,6 +224,8 @@ class PlantProtocol:
             return verdict
         self.counters["packets_accepted"] += 1
         self.counters["accepted_from"][self.controller] = self.counters["accepted_from"].get(self.controller, 0) + 1
+        if verdict.binding is not None and verdict.binding.tag:
+            self.packet_counts[self.controller] = verdict.binding.count
         self.pending = deque(verdict.inputs)
         self.next_comm_step = verdict.next_comm_step
         self.waiting_k = None
@@ -237,8 +242,13 @@ class PlantProtocol:
         """Apply the next pending input; returns the ground-truth message of the step taken."""
         return self._apply(self.pending.popleft())
 
+    def _count(self, kind: str) -> int:
+        self.sent_count[kind] += 1
+        return self.sent_count[kind]
+
     def _apply(self, u: np.ndarray) -> Any:
-        msg = M.state_to_msg(self.plant.k, self.plant.x, self.period_ns, self.binding, self.key, u)
+        msg = M.state_to_msg(self.plant.k, self.plant.x, self.period_ns, self.binding, self.key, u,
+                             count=self._count("ground_truth"))
         self.plant.step(u)
         self.last_input = u
         self.counters["ground_truth_sent"] += 1
@@ -272,7 +282,7 @@ class PlantProtocol:
     def final_message(self) -> Any:
         """Ground truth of the last step (no input applied there)."""
         msg = M.state_to_msg(self.plant.k, self.plant.x, self.period_ns, self.binding, self.key,
-                             kind="ground_truth")
+                             kind="ground_truth", count=self._count("ground_truth"))
         self.counters["ground_truth_sent"] += 1
         return msg
 

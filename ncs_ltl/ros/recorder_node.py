@@ -123,6 +123,8 @@ class RecorderNode(NcsNode):
         # (topic, run, plant or controller instance) -> messages recorded; foreign: source -> topic -> count
         self.by_binding: dict[tuple[str, str, str], int] = {}
         self.foreign: dict[str, dict[str, int]] = {}
+        self._counts_seen: dict[tuple[str, str], set[int]] = {}
+        self.authenticated = False  # the run's plant announced an authenticated run
         self._foreign_sources = M.SourceCounts()
         self._done_at: float | None = None
         self._ready: bool | None = None
@@ -193,10 +195,16 @@ class RecorderNode(NcsNode):
                 key_ = (topic, binding.run, binding.controller or binding.plant)
                 self.by_binding[key_] = self.by_binding.get(key_, 0) + 1
             return
-        if self.key is not None:
-            if not M.tag_ok(self.key, _KIND[topic], msg):
-                self._foreign(M.source_of(binding, bad_tag=True), topic)
+        bad_tag = self.key is not None and not M.tag_ok(self.key, _KIND[topic], msg)
+        if bad_tag or (self.authenticated and not binding.tag):  # the run's own always carry a valid tag
+            self._foreign(M.source_of(binding, bad_tag=True), topic)
+            return
+        if binding.tag:  # a tagged run: a message whose count was seen already from that sender is a replay
+            seen = self._counts_seen.setdefault((topic, binding.sender), set())
+            if binding.count in seen:
+                self._foreign(binding.source + " (replayed)", topic)
                 return
+            seen.add(binding.count)
         if topic != M.TOPIC_PACKET:
             self._last_heard = time.monotonic()
         key_ = (topic, binding.run, binding.controller or binding.plant)
@@ -229,15 +237,17 @@ class RecorderNode(NcsNode):
         inst = str(values.get("instance", ""))
         if node == "plant":
             self._last_heard = time.monotonic()
+            if event in ("waiting", "resumed") and values.get("authenticated"):
+                self.authenticated = True
             if event in ("waiting", "resumed", "start"):
                 self.plant_instances.add(inst)
             if event in ("waiting", "resumed"):
                 self._ready = None  # announce again: a resumed plant waits for a recorder of its run
-            if event in ("start", "paired") and values.get("controller") and values["controller"] not in self.paired:
+            if event in ("start", "paired") and inst in self.plant_instances and values.get("controller") \
+                    and values["controller"] not in self.paired:
                 self.paired.append(str(values["controller"]))
-            if event in ("done", "failed"):
+            if event in ("done", "failed") and inst in self.plant_instances:
                 self.done_info["plant"] = values
-                self.plant_instances.add(inst)
                 self.accepted_from = dict(values.get("counters", {}).get("accepted_from", {}))
                 if self._done_at is None:
                     self.plant_failed = event == "failed"
