@@ -171,7 +171,8 @@ class Injector:
                     and subs[M.TOPIC_PACKET].get_publisher_count() >= 2 \
                     and subs[M.TOPIC_GROUND_TRUTH].get_publisher_count() >= 1:
                 # It stands in for the recorder: the plant then starts only once the injector hears every topic.
-                self.info_pub.publish(M.info_to_msg("recorder", "ready", {"run_id": self.run_id, "matched": True},
+                self.info_pub.publish(M.info_to_msg("recorder", "ready", {"run_id": self.run_id, "matched": True,
+                                                                          "plants": [self.plant]},
                                                     0, "1234567812345678"))
                 self._announced = True
             self.executor.spin_once(timeout_sec=0.01)
@@ -179,7 +180,7 @@ class Injector:
     def on_info(self, msg) -> None:
         node, event, values = M.info_from_msg(msg)
         if node == "plant" and event == "waiting" and not self.run_id:
-            self.run_id = values["run_id"]
+            self.run_id, self.plant = values["run_id"], values["instance"]
         if event == "done" and values.get("run_id") == self.run_id:
             self.done[node] = values.get("counters", {})
 

@@ -282,7 +282,7 @@ def test_plant_node_applies_only_its_controllers_valid_packets(ctx, paper_scenar
     node = _add(ctx, PlantNode(context=context, parameter_overrides=[
         Parameter("abstraction", value=str(paper_abstraction_path)), Parameter("steps", value=steps),
         Parameter("seed", value=seed), Parameter("wait_for_recorder", value=False),
-        Parameter("packet_timeout", value=30.0)]))
+        Parameter("packet_timeout", value=30.0), Parameter("done_timeout", value=0.5)]))
     probe = Probe(ctx)
     core = SelfTriggeredController(paper_abstraction, phi1_plan.prefix, phi1_plan.cycle, paper_scenario.horizon)
     states, truth, clock = [], [], []
@@ -318,7 +318,8 @@ def test_plant_node_applies_only_its_controllers_valid_packets(ctx, paper_scenar
     waiting = probe.heard("plant", "waiting", run_id=run)[-1]
     assert waiting["abstraction_sha256"] == ab_sha and waiting["instance"] == node.instance
     ctl_info = {"run_id": run, "scenario_digest": paper_scenario.digest, "abstraction_sha256": ab_sha,
-                "horizon": paper_scenario.horizon, "packet_subscribers": 1, "period_ns": P_NS, "formula": PHI1}
+                "horizon": paper_scenario.horizon, "packet_subscribers": 1, "period_ns": P_NS, "formula": PHI1,
+                "plants": [node.instance]}
     probe.announce("controller", "ready", {**ctl_info, "abstraction_sha256": "0" * 64}, "c" * 16)  # refused
     probe.announce("controller", "ready", {**ctl_info, "run_id": "aaaaaaaaaaaaaaaa"}, "d" * 16)     # not this run
     probe.announce("controller", "ready", ctl_info, CTL)

@@ -185,7 +185,7 @@ class ControllerNode(NcsNode):
         self.closed_by: set[str] = set()
         self._drop_rng = np.random.default_rng(p["drop_seed"])
         self.counters: dict[str, Any] = {"states_received": 0, "states_accepted": 0, "resends_answered": 0,
-                                         "packets_sent": 0, "outside_tube": 0, "dropped": 0,
+                                         "packets_sent": 0, "outside_tube": 0, "dropped": 0, "held": 0,
                                          "rejected": M.counters_template(), "foreign": M.SourceCounts(),
                                          "foreign_announcements": M.SourceCounts()}
 
@@ -201,6 +201,8 @@ class ControllerNode(NcsNode):
         self._last_heard = time.monotonic()
         self._unpaired_since = time.monotonic()
         self._finishing = False
+        self.confirmed = False  # the plant named this controller in its 'start' or 'paired'
+        self._announced_at = 0.0
         self._match_timer = self.steady_timer(0.05, self._announce_matches)
         self._live_timer = self.steady_timer(0.1, self._check_alive)
         self.get_logger().info(
@@ -220,7 +222,7 @@ class ControllerNode(NcsNode):
             "formula": self.formula, "plan": {"prefix": list(self.prefix), "cycle": list(self.cycle)},
             "horizon": self.horizon, "strategy": self.strategy, "period_ns": self.period_ns,
             "packet_subscribers": self._matched, "resume": self.resume_mode,
-            "authenticated": self.key is not None,
+            "authenticated": self.key is not None, "plants": sorted(self.plant_instances),
         }
 
     def _fits(self, values: dict[str, Any]) -> str | None:
@@ -248,15 +250,20 @@ class ControllerNode(NcsNode):
     def _unpair(self, why: str) -> None:
         self.get_logger().info(f"run {self.run_id}: {why}; standing by for another plant")
         self.run_id, self.binding = None, None
+        self.confirmed = False
         self.last_k = self.next_comm_step = self.last_packet = None
         self._unpaired_since = time.monotonic()
 
     def _announce_matches(self) -> None:
-        if self.run_id is None or self.done.done():
+        if self.run_id is None or self.done.done() or self._finishing:
             return
         count = self.packet_pub.get_subscription_count()
-        if count != self._matched:
+        # Again every second until the plant names this controller: a peer may discover a new participant's
+        # first writer seconds late (its first announcement is then not delivered before the next heartbeat).
+        again = not self.confirmed and time.monotonic() - self._announced_at > 1.0
+        if count != self._matched or again:
             self._matched = count
+            self._announced_at = time.monotonic()
             self.announcer.announce("resume" if self.resume_mode else "ready", self.describe())
 
     def on_info(self, msg: Any) -> None:
@@ -295,6 +302,8 @@ class ControllerNode(NcsNode):
             self.counters["foreign_announcements"].add(f"plant {inst} (not a plant instance of run {run})")
             return
         self._last_heard = time.monotonic()
+        if event in ("start", "paired") and values.get("controller") == self.instance:
+            self.confirmed = True
         if event == "start":
             chosen = values.get("controller")
             if chosen and chosen != self.instance and not self.resume_mode:
@@ -304,6 +313,7 @@ class ControllerNode(NcsNode):
         elif event == "paired" and values.get("replaces") == self.instance:
             self._unpair(f"the plant re-paired with controller {values.get('controller')}")
         elif event == "resumed":  # the plant was restarted from the bag: answer from whatever step it sends
+            self.confirmed = False
             self.last_k = self.next_comm_step = self.last_packet = None
             self.any_first = True
             self.plant_info = values
@@ -324,6 +334,15 @@ class ControllerNode(NcsNode):
         if self.params["exit_on_done"]:
             finish_when(self, 0, self._confirmed, self.params["done_timeout"],
                         lambda: self.announcer.announce("bye", {"run_id": self.run_id or ""}))
+
+    def _holding(self) -> bool:
+        """A controller joining a run under way answers only once its packet writer is matched by the plant
+        and the run's recorders: a packet the recorder never heard would be missing from the bag."""
+        if not self.resume_mode:
+            return False
+        alive = sum(1 for t in self.recorder_seen.values() if time.monotonic() - t < 3.0)
+        recorders = max(alive, 1 if self.plant_info.get("wait_for_recorder", True) else 0)
+        return self.packet_pub.get_subscription_count() < 1 + recorders
 
     def _confirmed(self) -> bool:
         """A live recorder of the run has closed its bag (it holds every packet sent), or no recorder is alive."""
@@ -371,6 +390,9 @@ class ControllerNode(NcsNode):
             return
         if verdict.binding is not None and verdict.binding.tag:
             self.state_counts[verdict.binding.plant] = verdict.binding.count
+        if self._holding():
+            self.counters["held"] += 1  # the plant will send again after its timeout
+            return
         resend = verdict.k == self.last_k  # same answer: the controller is a pure function of (k, x_k)
         pkt = self.last_packet if resend else self.controller.packet(verdict.k, verdict.x)
         self.last_k = verdict.k

@@ -422,6 +422,7 @@ class PlantNode(NcsNode):
         self.heartbeat = Announcer(self, key=self.key, depth=1, stamp=self._t_ns)
         self.candidates: dict[str, dict[str, Any]] = {}  # controller instance -> its 'ready' for this run
         self.resumers: dict[str, dict[str, Any]] = {}  # controller instance -> its 'resume' for this run
+        self.retired: set[str] = set()  # controllers the plant re-paired away from: never taken back
         self.recorders: set[str] = set()  # recorder instances ready for this run
         self.recorder_seen: dict[str, float] = {}  # recorder instance -> when it last announced itself
         self.controller_done = False
@@ -429,6 +430,7 @@ class PlantNode(NcsNode):
         self.foreign_info = M.SourceCounts()
         self.paired_info: dict[str, Any] = {}
         self._t_created = time.monotonic()
+        self._announced_at = time.monotonic()
         self._sent_at = 0.0
         self._t_start = 0.0
         self.round_trips: list[float] = []  # seconds from a state's publication to its packet's acceptance
@@ -501,18 +503,20 @@ class PlantNode(NcsNode):
             self.foreign_info.add(f"{node} {values.get('instance', '?')} (bad or missing tag)")
             return
         inst = str(values.get("instance", ""))
-        if node == "controller" and event == "ready":
+        mine = self.instance in (values.get("plants") or ())  # it has heard this plant process itself
+        if node == "controller" and event == "ready" and mine:
             self.candidates[inst] = values
         elif node == "controller" and event == "resume":
-            self.resumers[inst] = values
-            if self.protocol is None:
+            self.resumers.pop(inst, None)
+            self.resumers[inst] = values  # the newest last: a restarted controller replaces the older ones
+            if self.protocol is None and mine:
                 self.candidates[inst] = values  # a plant that starts (or resumes) takes it like a 'ready'
             self._maybe_repair()
         elif node == "controller" and event == "done" and inst == (self.protocol.controller if self.protocol else ""):
             self.controller_done = True
         elif node == "recorder":
             self.recorder_seen[inst] = time.monotonic()
-            if event == "ready" and values.get("matched"):
+            if event == "ready" and values.get("matched") and mine:
                 self.recorders.add(inst)
             elif event == "ready":
                 self.recorders.discard(inst)
@@ -566,6 +570,9 @@ class PlantNode(NcsNode):
     def _check_matched(self) -> None:
         if self.protocol is not None or self.done.done():
             return
+        if time.monotonic() - self._announced_at > 1.0:  # again: a peer may discover our first writer late
+            self._announced_at = time.monotonic()
+            self.announcer.announce("resumed" if self.resume else "waiting", self.describe())
         missing = self._unmatched()
         if missing:
             if time.monotonic() - self._t_created > self.params["match_timeout"]:
@@ -616,8 +623,8 @@ class PlantNode(NcsNode):
         proto = self.protocol
         if proto is None or not proto.timed_out or self.done.done():
             return
-        for inst, info in self.resumers.items():
-            if inst == proto.controller or self._eligible(info) is not None:
+        for inst, info in reversed(list(self.resumers.items())):  # the newest restart first
+            if inst == proto.controller or inst in self.retired or self._eligible(info) is not None:
                 continue
             same = all(info.get(key) == self.paired_info.get(key) for key in ("plan", "horizon", "strategy"))
             if not same:
@@ -625,6 +632,7 @@ class PlantNode(NcsNode):
                                           "horizon or strategy: refused")
                 continue
             old, proto.controller = proto.controller, inst
+            self.retired.add(old)
             self.paired_info = info
             self.announcer.announce("paired", {"run_id": self.run_id, "controller": inst, "replaces": old,
                                                "k": proto.k})

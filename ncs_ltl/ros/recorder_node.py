@@ -151,12 +151,11 @@ class RecorderNode(NcsNode):
     def _make_callback(self, topic: str):
         cls = M.message_class(M.TOPICS[topic].type_name)
 
-        def callback(data: bytes, info: dict | None = None) -> None:
+        def callback(data: bytes, info: dict) -> None:  # two arguments: rclpy then passes the message info
             if self._closed:  # the bag is finished; only the others' 'bye' still matters
                 if topic == M.TOPIC_RUN_INFO:
                     self._classify(topic, data, cls)
                 return
-            info = info or {}
             self.writer.write(self.bag_topics[topic], data, self.ros_now_ns(), info.get("source_timestamp"),
                               info.get("publication_sequence_number"))
             self._classify(topic, data, cls)
@@ -241,8 +240,6 @@ class RecorderNode(NcsNode):
                 self.authenticated = True
             if event in ("waiting", "resumed", "start"):
                 self.plant_instances.add(inst)
-            if event in ("waiting", "resumed"):
-                self._ready = None  # announce again: a resumed plant waits for a recorder of its run
             if event in ("start", "paired") and inst in self.plant_instances and values.get("controller") \
                     and values["controller"] not in self.paired:
                 self.paired.append(str(values["controller"]))
@@ -296,9 +293,11 @@ class RecorderNode(NcsNode):
             return
         matched = all(self.subs[t].get_publisher_count() >= 1
                       for t in (M.TOPIC_STATE, M.TOPIC_PACKET, M.TOPIC_GROUND_TRUTH))
-        if matched != self._ready:
-            self._ready = matched
-            self.announcer.announce("ready", {"run_id": self.run_id, "matched": matched, "bag": str(self.writer.path)})
+        known = tuple(sorted(self.plant_instances))
+        if (matched, known) != self._ready:
+            self._ready = (matched, known)
+            self.announcer.announce("ready", {"run_id": self.run_id, "matched": matched, "bag": str(self.writer.path),
+                                              "plants": list(known)})
         if self._done_at is None:
             if now - self._last_heard > self.params["plant_timeout"]:
                 self._close(f"the plant of run {self.run_id} has been silent for {self.params['plant_timeout']:g} s "

@@ -1,0 +1,190 @@
+"""kill -9 of each node at 10 random moments (seeded), on live runs of separate processes.
+
+- **Recorders**: ten recorders record one run beside a survivor and are killed
+  at ten random moments. Each killed bag must open with a plain MCAP reader
+  (``mcap.reader.make_reader(f).iter_messages()``) and hold, on every topic, a
+  prefix of what the survivor recorded, up to the last message it received at
+  most :data:`BOUND_S` before its kill. The killed recorders log on the wall
+  clock (no ``use_sim_time``), so that a bag's log times are its reception
+  times; the stated bound is ``flush_period`` (0.1 s), the rest is allowance for
+  scheduling on a loaded machine.
+- **Controllers**: the controller is killed ten times and restarted with
+  ``resume:=true``: the run stays the offline run bit for bit, and the bag holds
+  every packet the plant accepted from each instance and every packet the last
+  one sent.
+- **Plants**: the plant is killed ten times; nine times it is restarted with
+  ``resume_from:=<the bag being recorded>`` and the run goes on as the offline
+  run; after the tenth kill, the controller and the recorder notice the silence,
+  close the bag and exit within 10 s.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rclpy")
+
+from ncs_ltl.planning import plan  # noqa: E402
+from ncs_ltl.ros.bag import load_run, read_bag  # noqa: E402
+from ncs_ltl.ros.network import NodeGraph, free_domain_id  # noqa: E402
+from ncs_ltl.simulation import PAPER_FORMULAS, simulate  # noqa: E402
+
+#: The recorder's commit period, and the test's allowance for a loaded machine (seconds).
+FLUSH_PERIOD, BOUND_S = 0.1, 0.5
+
+
+@pytest.fixture()
+def graph(tmp_path, monkeypatch):
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    g = NodeGraph(free_domain_id(), tmp_path)
+    yield g
+    g.close()
+
+
+def _wait(predicate, timeout: float, what: str) -> None:
+    end = time.monotonic() + timeout
+    while not predicate():
+        if time.monotonic() > end:
+            raise AssertionError(f"not reached within {timeout:g} s: {what}")
+        time.sleep(0.05)
+
+
+def _wait_exit(graph: NodeGraph, name: str, timeout: float = 240.0) -> int:
+    return graph.wait(name, timeout)
+
+
+def test_recorders_killed_at_10_random_moments_leave_bags_a_plain_reader_reads(graph, tmp_path,
+                                                                                paper_abstraction_path):
+    from mcap.reader import make_reader
+
+    rng = np.random.default_rng(91)
+    steps = 400
+    graph.start("survivor", "recorder", bag=tmp_path / "survivor", use_sim_time=True)
+    for i in range(10):  # wall-clock log times: a bag's log times are its reception times
+        graph.start(f"rec{i}", "recorder", bag=tmp_path / f"rec{i}", flush_period=FLUSH_PERIOD)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
+    _wait(lambda: all("recording to" in graph.log(n) for n in graph.procs if n.startswith(("rec", "surv"))), 120,
+          "eleven recorders up")
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, formula="phi1", steps=steps, seed=2,
+                time_scale=0.3, late_packet="wait")
+    _wait(lambda: "starting at k" in graph.log("plant"), 120, "the run started")
+    t0 = time.time()
+    moments = sorted(rng.uniform(0.3, 4.5, size=10))
+    kills = {}
+    for i, dt in enumerate(moments):
+        time.sleep(max(0.0, t0 + dt - time.time()))
+        kills[i] = time.time_ns()
+        graph.kill(f"rec{i}")
+    assert graph.wait("plant", 240) == 0 and graph.wait("survivor", 60) == 0
+
+    full = read_bag(tmp_path / "survivor")
+    assert not full.truncated
+    by_topic: dict[str, list] = {}
+    for m in full.messages:
+        by_topic.setdefault(m.topic, []).append(m)
+    worst = 0.0
+    for i, t_kill in kills.items():
+        with open(tmp_path / f"rec{i}" / f"rec{i}_0.mcap", "rb") as f:
+            msgs = [(c.topic, m) for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+        got: dict[str, list] = {}
+        for topic, m in msgs:
+            got.setdefault(topic, []).append(m)
+        for topic in ("/ncs/state", "/ncs/packet", "/ncs/ground_truth"):
+            mine, ref = got.get(topic, []), by_topic[topic]
+            assert [m.data for m in mine] == [m.data for m in ref[:len(mine)]], (i, topic)   # a prefix
+        received = [m.log_time for _, m in msgs if m.log_time > 10**18]  # reception times (wall clock)
+        if received and len(got.get("/ncs/ground_truth", [])) < len(by_topic["/ncs/ground_truth"]):
+            gap = (t_kill - max(received)) / 1e9  # what was lost: at most what it received in this span
+            worst = max(worst, gap)
+            assert gap < BOUND_S, (i, gap)
+    print(f"killed recorders: at most the last {worst:.3f} s before the kill lost")
+
+
+def test_controller_killed_10_times_and_restarted_loses_no_packet(graph, tmp_path, paper_scenario, paper_abstraction,
+                                                                 paper_abstraction_path):
+    rng = np.random.default_rng(92)
+    steps, seed = 500, 4
+    bag = tmp_path / "bag"
+    graph.start("recorder", "recorder", bag=bag, use_sim_time=True)
+    graph.start("c0", "controller", abstraction=paper_abstraction_path, formula="phi1")
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, formula="phi1", steps=steps, seed=seed,
+                time_scale=0.1, late_packet="wait", packet_timeout=0.2, max_resends=1000)
+    _wait(lambda: "starting at k" in graph.log("plant"), 120, "the run started")
+    for i in range(10):
+        name = f"c{i}"
+        _wait(lambda: "paired" in graph.log(name) or not graph.running("plant"), 120, f"{name} paired")
+        time.sleep(float(rng.uniform(0.1, 0.5)))
+        if not graph.running("plant"):
+            break
+        graph.kill(name)
+        graph.start(f"c{i + 1}", "controller", abstraction=paper_abstraction_path, formula="phi1", resume=True)
+    assert graph.wait("plant", 240) == 0, graph.log("plant")
+    t_end = time.monotonic()
+    assert graph.wait("recorder", 60) == 0, graph.log("recorder")
+    last = max((n for n in graph.procs if n.startswith("c")), key=lambda n: int(n[1:]))
+    assert graph.wait(last, 60) == 0 and time.monotonic() - t_end < 10             # none left running after
+
+    run = load_run(bag)
+    sim = simulate(paper_scenario, paper_abstraction, plan(paper_abstraction, PAPER_FORMULAS["phi1"]), steps,
+                   "uniform", seed)
+    assert run.comm_steps.tolist() == sim.comm_steps.tolist()
+    np.testing.assert_array_equal(run.trajectory()[0], sim.states)
+    done = run.info("plant", "done")["counters"]
+    kills = sum(1 for n in graph.procs if n.startswith("c")) - 1
+    assert kills == 10 and len(run.controller_instances) == 11 and done["timeouts"] >= 10
+    for inst, accepted in done["accepted_from"].items():                     # every packet the plant applied
+        assert sum(1 for p in run.packets if p.binding.controller == inst) >= accepted, inst
+    final = run.controller_info()
+    assert final["instance"] == run.controller_instances[-1]
+    assert sum(1 for p in run.packets if p.binding.controller == final["instance"]) == \
+        final["counters"]["packets_sent"]                                    # every packet the last one sent
+    assert run.bag.metadata["ncs_ltl.recording"]["complete"] == "true"
+
+
+def test_plant_killed_10_times_resumes_from_the_bag_and_its_peers_end_when_it_is_gone(
+        graph, tmp_path, paper_scenario, paper_abstraction, paper_abstraction_path):
+    rng = np.random.default_rng(93)
+    steps, seed = 700, 5
+    bag = tmp_path / "bag"
+    graph.start("recorder", "recorder", bag=bag, use_sim_time=True, plant_timeout=6.0)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1", plant_timeout=6.0)
+    common = dict(abstraction=paper_abstraction_path, formula="phi1", time_scale=0.3, late_packet="wait")
+    graph.start("p0", "plant", steps=steps, seed=seed, **common)
+    resumed_at = []
+    for i in range(10):
+        name = f"p{i}"
+        _wait(lambda: "starting at k" in graph.log(name) or not graph.running(name), 120, f"{name} started")
+        assert graph.running(name), graph.log(name)
+        time.sleep(float(rng.uniform(0.2, 0.8)))
+        graph.kill(name)
+        t_kill = time.monotonic()
+        if i < 9:
+            graph.start(f"p{i + 1}", "plant", resume_from=bag, **common)
+    # the plant is gone for good: the controller and the recorder notice, close the bag and exit
+    rc_rec, rc_ctl = graph.wait("recorder", 30), graph.wait("controller", 30)
+    assert time.monotonic() - t_kill < 10, time.monotonic() - t_kill
+    assert rc_rec == 4 and rc_ctl == 4
+    assert "silent" in graph.last_error("recorder") and "silent" in graph.last_error("controller")
+    for i in range(1, 10):
+        line = next(ln for ln in graph.log(f"p{i}", 100000).splitlines() if "resumed at k" in ln)
+        resumed_at.append(int(line.split("resumed at k = ")[1].split(":")[0]))
+    assert resumed_at == sorted(resumed_at) and resumed_at[-1] > 0
+
+    from mcap.reader import make_reader
+
+    with open(bag / "bag_0.mcap", "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) > 0                 # a plain reader reads it
+    run = load_run(bag)
+    assert len(run.plant_instances) == 10 and not run.bag.truncated
+    X, U = run.trajectory()
+    K = X.shape[0] - 1
+    sim = simulate(paper_scenario, paper_abstraction, plan(paper_abstraction, PAPER_FORMULAS["phi1"]), steps,
+                   "uniform", seed)
+    assert K > resumed_at[-1]
+    np.testing.assert_array_equal(X, sim.states[:K + 1])                         # ten plants, one offline run
+    assert run.comm_steps.tolist() == [k for k in sim.comm_steps.tolist() if k <= run.comm_steps.max()]
+    assert run.bag.metadata["ncs_ltl.recording"]["complete"] == "false"
