@@ -533,3 +533,17 @@ def _children_running() -> list[int]:
         if int(fields[1]) == os.getpid() and fields[0] != "Z":
             out.append(int(stat.parent.name))
     return out
+
+
+def test_without_a_clock_nothing_hangs(graph, tmp_path, paper_abstraction_path):
+    """use_sim_time and no plant (so no /clock): each node says so and exits after its own timeout, in one line."""
+    graph.start("recorder", "recorder", bag=tmp_path / "noclock", use_sim_time=True, match_timeout=2.0)
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1", use_sim_time=True,
+                match_timeout=2.0)
+    for name in ("recorder", "controller"):
+        assert graph.wait(name, 60) == 4, graph.log(name)
+        log = graph.log(name)
+        assert "no /clock has come" in log and "Traceback" not in log
+        errors = [ln for ln in log.splitlines() if ln.startswith(f"{name}: error:")]
+        assert len(errors) == 1 and "no /clock" in errors[0]
+    assert not read_bag(tmp_path / "noclock").truncated                  # the recorder closed its (empty) bag

@@ -576,3 +576,52 @@ def test_config_files_hold_the_declared_defaults():
         values = data["/**"]["ros__parameters"]
         values.pop("use_sim_time", None)
         assert values == {p.name: p.default for p in mod.PARAMS}, name
+
+
+def test_every_node_prints_usage_on_help(tmp_path):
+    code = ("import sys, io, contextlib\n"
+            "from ncs_ltl.ros import plant_node, controller_node, recorder_node, replay_node\n"
+            "for mod in (plant_node, controller_node, recorder_node, replay_node):\n"
+            "    out = io.StringIO()\n"
+            "    with contextlib.redirect_stdout(out):\n"
+            "        rc = mod.main(['x', '--help'])\n"
+            "    print(rc, out.getvalue().splitlines()[0], len(out.getvalue().splitlines()))\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    lines = out.stdout.strip().splitlines()
+    assert [ln.split()[:2] for ln in lines] == [["0", "usage:"]] * 4, out.stdout + out.stderr
+    assert [ln.split()[2] for ln in lines] == [f"ncs-ltl-{n}" for n in ("plant", "controller", "recorder", "replay")]
+    assert not list(tmp_path.iterdir())                                     # nothing started, nothing written
+
+
+def test_resume_point_refuses_in_one_line_what_cannot_be_resumed(tmp_path, paper_scenario, ab_sha):
+    from ncs_ltl.ros.plant_node import resume_point
+
+    def bag_with(name, events, truth=()):
+        path = tmp_path / name
+        with BagWriter(path) as w:
+            for t, s in M.TOPICS.items():
+                w.add_topic("/" + t, s.type_name, [M.qos_dict(t)])
+            for event, values in events:
+                w.write("/ncs/run_info", serialize_message(M.info_to_msg("plant", event, {"run_id": RUN, **values},
+                                                                         0, PLANT)), 1)
+            for k, x, u in truth:
+                w.write("/ncs/ground_truth", serialize_message(M.state_to_msg(k, x, P_NS, PB, u=u)), 2)
+        return path
+
+    start = {"scenario_digest": paper_scenario.digest, "abstraction_sha256": ab_sha, "period_ns": P_NS, "steps": 10,
+             "controller": CTL}
+    x0 = paper_scenario.x0
+    cases = [
+        (bag_with("never", [("waiting", {"period_ns": P_NS})]), "never started"),
+        (bag_with("over", [("waiting", {"period_ns": P_NS}), ("start", start), ("done", {})]), "the run is over"),
+        (bag_with("other", [("waiting", {"period_ns": P_NS}), ("start", {**start, "abstraction_sha256": "0" * 64})]),
+         "another abstraction"),
+        (bag_with("gap", [("waiting", {"period_ns": P_NS}), ("start", start)],
+                  [(0, x0, np.zeros(2)), (2, x0, np.zeros(2))]), "misses step 1"),
+        (tmp_path / "nothing", "no such bag"),
+    ]
+    for path, text in cases:
+        with pytest.raises(NodeParameterError, match=text) as info:
+            resume_point(str(path), paper_scenario, ab_sha)
+        assert "\n" not in str(info.value) and str(info.value).startswith("parameter 'resume_from'")

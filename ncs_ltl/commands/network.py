@@ -24,6 +24,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--drop", type=float, default=0.0,
                         help="fault injection: fraction of states and of packets lost on the link (seeded)")
     parser.add_argument("--timeout", type=float, default=300.0, help="seconds for the whole run")
+    parser.add_argument("--namespace", default="", help="run the three nodes under /NAMESPACE (topics, clock)")
+    parser.add_argument("--key-file", default=None,
+                        help="shared key file: the nodes authenticate every message (HMAC-SHA256)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -35,10 +38,11 @@ def run(args: argparse.Namespace) -> int:
                  "controller": {"drop_states": args.drop, "drop_seed": args.seed + 1}}
     net = run_network(Path(args.abstraction), args.formula, bag=args.bag, steps=args.steps, seed=args.seed,
                       disturbance=args.disturbance, time_scale=args.time_scale, domain_id=args.domain_id,
-                      logdir=args.logdir, overwrite=args.overwrite, extra_params=extra, timeout=args.timeout)
+                      logdir=args.logdir, overwrite=args.overwrite, extra_params=extra, timeout=args.timeout,
+                      namespace=args.namespace, key_file=args.key_file)
     print(f"bag            {net.bag}")
     print(f"logs           {net.logdir} ({', '.join(p.name for p in net.logs.values())})")
     print(f"ROS domain     {net.domain_id}, {net.wall_time_s:.2f} s, exit codes "
           + ", ".join(f"{n} {c}" for n, c in net.exit_codes.items()))
-    print(f"next           ncs-ltl report {net.bag}")
+    print(f"next           ncs-ltl report {net.bag}" + (f" --key-file {args.key_file}" if args.key_file else ""))
     return 0

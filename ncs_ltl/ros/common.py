@@ -134,6 +134,7 @@ class NcsNode(Node):
         self.done = Future()
         self.instance = M.new_id()
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._t_born = time.monotonic()
         self._specs = {p.name: p for p in self.PARAMS}
         try:
             self.params = declare(self, self.PARAMS, self.KIND)
@@ -188,6 +189,21 @@ class NcsNode(Node):
         logger = self.get_logger()
         if logger.is_enabled_for(rclpy.logging.LoggingSeverity.DEBUG):
             logger.debug(message())
+
+    def clock_note(self) -> str:
+        """Under ``use_sim_time`` with no ``/clock`` yet: say so, once, 2 s after start; '' otherwise.
+
+        The node never waits for the clock itself (its timers are steady): what
+        ends a wait is the node's own timeout, and its message then says that no
+        clock came either.
+        """
+        if not self.get_parameter("use_sim_time").value or self.ros_now_ns() > 0:
+            return ""
+        note = "use_sim_time is true and no /clock has come (the plant publishes it)"
+        if not getattr(self, "_clock_noted", False) and time.monotonic() - self._t_born > 2.0:
+            self._clock_noted = True
+            self.get_logger().info(f"{note}: waiting for the plant")
+        return note
 
     def error_line(self, message: str) -> None:
         """A fatal error: through the node's logger (``/rosout``) and as one line on stderr."""

@@ -357,6 +357,7 @@ class ControllerNode(NcsNode):
         if self.done.done() or self._finishing:
             return
         now = time.monotonic()
+        clock = self.clock_note()
         if self.run_id is not None and now - self._last_heard > self.params["plant_timeout"]:
             self.error_line(f"the plant of run {self.run_id} has been silent for {self.params['plant_timeout']:g} s "
                             f"(no state, no announcement, no heartbeat): exiting")
@@ -365,7 +366,8 @@ class ControllerNode(NcsNode):
             finish_when(self, EXIT_PLANT_LOST, None, 0, linger=0.2)
         elif self.run_id is None and now - self._unpaired_since > self.params["match_timeout"]:
             self.error_line(f"no plant to pair with within {self.params['match_timeout']:g} s (is one running on "
-                            f"this ROS_DOMAIN_ID and namespace, with the same abstraction?)")
+                            f"this ROS_DOMAIN_ID and namespace, with the same abstraction?)"
+                            + (f"; {clock}" if clock else ""))
             finish_when(self, EXIT_PLANT_LOST, None, 0)
 
     # ------------------------------------------------------------ states

@@ -287,9 +287,11 @@ class RecorderNode(NcsNode):
         if self._closed or self.done.done():
             return
         now = time.monotonic()
+        clock = self.clock_note()
         if self.run_id is None:
             if now - self._t_created > self.params["match_timeout"]:
-                self._close(f"no plant announced itself within {self.params['match_timeout']:g} s", EXIT_PLANT_LOST)
+                self._close(f"no plant announced itself within {self.params['match_timeout']:g} s"
+                            + (f"; {clock}" if clock else ""), EXIT_PLANT_LOST)
             return
         matched = all(self.subs[t].get_publisher_count() >= 1
                       for t in (M.TOPIC_STATE, M.TOPIC_PACKET, M.TOPIC_GROUND_TRUTH))
