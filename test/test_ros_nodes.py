@@ -625,3 +625,40 @@ def test_resume_point_refuses_in_one_line_what_cannot_be_resumed(tmp_path, paper
         with pytest.raises(NodeParameterError, match=text) as info:
             resume_point(str(path), paper_scenario, ab_sha)
         assert "\n" not in str(info.value) and str(info.value).startswith("parameter 'resume_from'")
+
+
+def test_the_sros2_policy_allows_each_node_exactly_the_topics_it_uses(ctx, tmp_path, paper_abstraction_path):
+    """The policy is checked against the graph: the topics each node really publishes and subscribes."""
+    import xml.etree.ElementTree as ET
+
+    from ncs_ltl.ros.controller_node import ControllerNode
+    from ncs_ltl.ros.plant_node import PlantNode
+    from ncs_ltl.ros.recorder_node import RecorderNode
+    from ncs_ltl.ros.replay_node import ReplayNode
+
+    context, executor, _ = ctx
+    bag = tmp_path / "bag"
+    with BagWriter(bag) as w:
+        for t, s in M.TOPICS.items():
+            w.add_topic("/" + t, s.type_name, [M.qos_dict(t)])
+        w.write("/" + M.TOPIC_GROUND_TRUTH, serialize_message(M.state_to_msg(0, np.zeros(2), P_NS, PB)), 0)
+    ab = Parameter("abstraction", value=str(paper_abstraction_path))
+    sim = Parameter("use_sim_time", value=True)  # as config/{controller,recorder}.yaml have it
+    nodes = [_add(ctx, PlantNode(context=context, parameter_overrides=[ab, Parameter("match_timeout", value=600.0)])),
+             _add(ctx, ControllerNode(context=context, parameter_overrides=[ab, sim])),
+             _add(ctx, RecorderNode(context=context, parameter_overrides=[Parameter("bag", value=str(tmp_path / "r")),
+                                                                          sim])),
+             _add(ctx, ReplayNode(bag=str(bag), context=context, parameter_overrides=[
+                 Parameter("wait_for_subscribers", value=5)]))]
+    policy = ET.parse(ROOT / "security" / "ncs_ltl.policy.xml").getroot()
+    allowed = {}
+    for profile in policy.iter("profile"):
+        pub = {"/" + t.text for ts in profile.findall("topics") if ts.get("publish") == "ALLOW" for t in ts}
+        sub = {"/" + t.text for ts in profile.findall("topics") if ts.get("subscribe") == "ALLOW" for t in ts}
+        allowed[profile.get("node")] = (pub, sub)
+    for node in nodes:
+        used_pub = {n for n, _ in node.get_publisher_names_and_types_by_node(node.get_name(), "/")}
+        used_sub = {n for n, _ in node.get_subscriber_names_and_types_by_node(node.get_name(), "/")}
+        pub, sub = allowed[node.get_name()]
+        assert used_pub == pub, (node.get_name(), used_pub ^ pub)
+        assert used_sub == sub, (node.get_name(), used_sub ^ sub)
