@@ -52,7 +52,7 @@ def info_dict(node: str, event: str, values: dict, instance: str = "") -> dict:
 
     return {"header": _header(0), "status": [{
         "level": 0, "name": f"ncs_ltl/{node}", "message": event, "hardware_id": instance,
-        "values": [{"key": k, "value": v if isinstance(v, str) else json.dumps(v)} for k, v in values.items()]}]}
+        "values": [{"key": k, "value": json.dumps(v)} for k, v in values.items()]}]}
 
 
 def _writer(path: Path, **kw) -> BagWriter:

@@ -53,15 +53,23 @@ def graph(tmp_path, monkeypatch):
 
 @pytest.fixture(scope="module")
 def other_seed_abstraction(tmp_path_factory, paper_example_path):
-    """The example's abstraction built from another seed: another scenario digest, another file digest."""
-    from ncs_ltl.abstraction.build import build_abstraction
-    from ncs_ltl.abstraction.system import save_abstraction
-    from ncs_ltl.config import load_scenario
+    """The example's abstraction built from another seed: another scenario digest, another file digest.
+
+    Built by ``ncs-ltl abstract`` in its own process: the build forks for OMPL, which a test process that
+    already runs DDS threads (other ROS tests) must not do.
+    """
+    import os
+    import subprocess
+    import sys
 
     folder = tmp_path_factory.mktemp("other_seed")
     path = folder / "scenario.yaml"
     path.write_text(paper_example_path.read_text().replace("  seed: 0\n", "  seed: 7\n"))
-    return save_abstraction(build_abstraction(load_scenario(path)), folder / "other.json")
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, "-m", "ncs_ltl.cli", "abstract", str(path), "-o", str(folder / "other.json")],
+                   check=True, capture_output=True, timeout=300, cwd=folder,
+                   env={**os.environ, "PYTHONPATH": str(root)})
+    return folder / "other.json"
 
 
 class Forger:

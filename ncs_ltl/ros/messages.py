@@ -59,8 +59,8 @@ topic (relative)     type                                depth  publisher   fiel
                                                                             last step); names as on ``ncs/state``.
 ``ncs/run_info``     diagnostic_msgs/msg/DiagnosticArray 100    all nodes   announcements: one status named ``ncs_ltl/<node>``,
                                                                             ``message`` = event, ``hardware_id`` = the node's
-                                                                            instance, ``values`` = key/value strings (JSON where
-                                                                            structured): ``run_id``, digests, formula, plan,
+                                                                            instance, ``values`` = key/value strings (each value
+                                                                            JSON): ``run_id``, digests, formula, plan,
                                                                             counters. The plant's heartbeat (``alive``) comes
                                                                             from a second writer of depth 1.
 ``clock``            rosgraph_msgs/msg/Clock             1      plant       ``t_k``, at every step and with each heartbeat.
@@ -514,16 +514,17 @@ def _info_tag(key: bytes, node: str, event: str, instance: str, pairs: Iterable[
 
 def info_to_msg(node: str, event: str, values: Mapping[str, Any], stamp_ns: int = 0, instance: str = "",
                 key: bytes | None = None) -> Any:
-    """A ``diagnostic_msgs/DiagnosticArray`` announcement; non-string values are JSON-encoded; tagged with a key."""
+    """A ``diagnostic_msgs/DiagnosticArray`` announcement; every value JSON-encoded (a run id of digits stays a
+    string), tagged with a key."""
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
     DiagnosticArray = message_class(TYPE_RUN_INFO)
     msg = DiagnosticArray()
     msg.header.stamp.sec, msg.header.stamp.nanosec = stamp_of(max(0, int(stamp_ns)))
     msg.header.frame_id = ""
-    pairs = [(str(k_), v if isinstance(v, str) else json.dumps(v)) for k_, v in values.items() if k_ != "hmac"]
+    pairs = [(str(k_), json.dumps(v)) for k_, v in values.items() if k_ != "hmac"]
     if key is not None:
-        pairs.append(("hmac", _info_tag(key, node, event, instance, pairs)))
+        pairs.append(("hmac", json.dumps(_info_tag(key, node, event, instance, pairs))))
     msg.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name=f"ncs_ltl/{node}", message=event,
                                    hardware_id=instance, values=[KeyValue(key=k_, value=v) for k_, v in pairs])]
     return msg
@@ -582,7 +583,7 @@ def binding_of(msg: Any) -> Binding | None:
 
 
 def info_from_msg(msg: Any) -> tuple[str, str, dict[str, Any]]:
-    """``(node, event, values)`` of a run-info message (values JSON-decoded where they are JSON).
+    """``(node, event, values)`` of a run-info message (values JSON-decoded; a value that is not JSON is kept as text).
 
     ``values["instance"]`` is the status's ``hardware_id`` unless the values give one.
     """
@@ -610,7 +611,7 @@ def info_authentic(msg: Any, key: bytes) -> bool:
     if len(given) != 1 or pairs[-1][0] != "hmac":
         return False
     node = str(st.name)[len("ncs_ltl/"):]
-    want = _info_tag(key, node, str(st.message), str(st.hardware_id), pairs[:-1])
+    want = json.dumps(_info_tag(key, node, str(st.message), str(st.hardware_id), pairs[:-1]))
     return hmac.compare_digest(given[0], want)
 
 
