@@ -12,6 +12,8 @@ integration test does), ``--runs`` times, and prints:
 - the same run over a lossy link (``--drop``, default 10 % of states and of
   packets lost, seeded; the plant's 50 ms timeout and resend recover):
   run time, transmissions, resends and timeouts;
+- the same run authenticated (a shared key: an HMAC-SHA256 tag on every
+  message, checked by plant, controller and recorder): run time and round trip;
 - for reference, the offline ``simulate`` of the same run (no network).
 
 Every networked run is checked against the offline one (same transmissions).
@@ -41,15 +43,16 @@ from ncs_ltl.simulation import PAPER_FORMULAS, simulate  # noqa: E402
 
 
 def networked_run(abstraction: Path, bag: Path, steps: int, seed: int, domain: int,
-                  drop: float = 0.0) -> tuple[float, dict]:
+                  drop: float = 0.0, key_file: Path | None = None) -> tuple[float, dict]:
     """One run through :func:`ncs_ltl.ros.network.run_network`; ``drop`` = fraction lost each way (seeded)."""
     extra = {}
     if drop:
         extra = {"plant": {"drop_packets": drop, "drop_seed": seed, "packet_timeout": 0.05},
                  "controller": {"drop_states": drop, "drop_seed": seed + 1}}
     net = run_network(abstraction, "phi1", bag=bag, steps=steps, seed=seed, domain_id=domain, extra_params=extra,
-                      logdir=bag.parent / f"{bag.name}_logs")
-    return net.wall_time_s, load_run(bag).info("plant", "done")["counters"]
+                      logdir=bag.parent / f"{bag.name}_logs", key_file=key_file)
+    key = key_file.read_bytes().strip() if key_file else None
+    return net.wall_time_s, load_run(bag, key=key).info("plant", "done")["counters"]
 
 
 def main() -> int:
@@ -94,6 +97,15 @@ def main() -> int:
             if load_run(tmpd / f"lossy{i}").comm_steps.tolist() != sim.comm_steps.tolist():
                 raise SystemExit(f"lossy run {i}: the networked transmissions differ from the offline run")
             lossy.append((c["wall_time_s"], c["transmissions"], c["resends"], c["timeouts"], total))
+        key = tmpd / "key"
+        key.write_bytes(b"a shared secret for the benchmark, 32 bytes or more\n")
+        keyed = []  # (wall of the run, round trip median, whole run)
+        for i in range(args.runs):
+            total, c = networked_run(path, tmpd / f"keyed{i}", args.steps, args.seed, domain, key_file=key)
+            if load_run(tmpd / f"keyed{i}", key=key.read_bytes().strip()).comm_steps.tolist() != \
+                    sim.comm_steps.tolist():
+                raise SystemExit(f"keyed run {i}: the networked transmissions differ from the offline run")
+            keyed.append((c["wall_time_s"], c["round_trip_ms"]["median"], total))
         n_rtt = sum(r["n"] for r in rtts)
         med = [r["median"] for r in rtts]
         p99 = [r["p99"] for r in rtts]
@@ -116,6 +128,14 @@ def main() -> int:
           f"{min(r[4] for r in lossy):>9.3f} {max(r[4] for r in lossy):>9.3f}")
     print(f"{'lossy link, transmissions / resends / timeouts':<52} "
           + "   ".join(f"{r[1]}/{r[2]}/{r[3]}" for r in lossy) + "  (per run; same transmissions as offline)")
+    kw = [r[0] for r in keyed]
+    print(f"{'authenticated (HMAC-SHA256), plant k = 0 .. last [s]':<52} {np.median(kw):>10.3f} {min(kw):>9.3f} "
+          f"{max(kw):>9.3f}")
+    km = [r[1] for r in keyed]
+    print(f"{'authenticated, round trip median per run [ms]':<52} {np.median(km):>10.3f} {min(km):>9.3f} "
+          f"{max(km):>9.3f}")
+    print(f"{'authenticated, whole run incl. start-up [s]':<52} {np.median([r[2] for r in keyed]):>10.3f} "
+          f"{min(r[2] for r in keyed):>9.3f} {max(r[2] for r in keyed):>9.3f}")
     print(f"{'offline simulate, same run (no network) [s]':<52} {t_sim:>10.3f}")
     print(f"({n_rtt} round trips in all)")
     return 0
