@@ -126,10 +126,6 @@ PARAMS = (
 
 SUMMARY = "The plant: simulates the disturbed system, sends its state when the controller asks, publishes /clock."
 
-#: Exit status of a plant that gave up after max_resends.
-EXIT_GAVE_UP = EXIT_GAVE_UP  # noqa: PLW0127 - re-exported under its old name
-
-
 class PlantProtocol:
     """The plant side of the exchange, without ROS: what to send, what to apply, when.
 
@@ -385,8 +381,10 @@ class PlantNode(NcsNode):
         p = self.params
         self.abstraction = None
         self.abstraction_sha256 = ""
+        self.abstraction_path = ""
         if p["abstraction"]:  # its SHA-256 is part of the run's binding (and the adversary needs its tubes)
             path = file_param(p["abstraction"], "abstraction")
+            self.abstraction_path = str(path.resolve())
             self.abstraction = load_abstraction(path)
             self.abstraction_sha256 = hashlib.sha256(path.read_bytes()).hexdigest()
         elif not p["scenario"]:
@@ -642,7 +640,8 @@ class PlantNode(NcsNode):
     def describe(self) -> dict[str, Any]:
         p = self.params
         return {"run_id": self.run_id, "scenario_digest": self.scenario.digest,
-                "abstraction_sha256": self.abstraction_sha256, "steps": p["steps"], "seed": p["seed"],
+                "abstraction_sha256": self.abstraction_sha256, "abstraction_path": self.abstraction_path,
+                "steps": p["steps"], "seed": p["seed"],
                 "disturbance": p["disturbance"], "period_ns": self.period_ns, "time_scale": p["time_scale"],
                 "step_interval_s": self.step_interval, "x0": self.scenario.x0.tolist(),
                 "n": self.scenario.n, "m": self.scenario.m, "late_packet": "hold" if self.hold_when_late else "wait",

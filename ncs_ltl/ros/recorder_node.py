@@ -18,8 +18,8 @@ announces ``ready`` for that run once it hears every topic (the plant waits for
 that before ``k = 0``). Every message is recorded as it came; messages of other
 runs, unbound ones and (with ``key_file``) those without a valid tag are
 counted per source as foreign and never count as the run's traffic. Besides the
-traffic it stores the abstraction file (an MCAP attachment, the one the run's
-controller announced, if its SHA-256 matches, or ``abstraction``) and, at the
+traffic it stores the abstraction file (an MCAP attachment: ``abstraction``, or
+the one the run's plant or controller announced, if its SHA-256 matches) and, at the
 end, the record ``ncs_ltl.recording``: the run, whether the bag is complete,
 the run's own counts against what its nodes announced, the foreign sources.
 
@@ -240,6 +240,8 @@ class RecorderNode(NcsNode):
                 self.authenticated = True
             if event in ("waiting", "resumed", "start"):
                 self.plant_instances.add(inst)
+                if self.attached is None and values.get("abstraction_path") and not self._closed:
+                    self._attach(Path(str(values["abstraction_path"])), str(values.get("abstraction_sha256", "")))
             if event in ("start", "paired") and inst in self.plant_instances and values.get("controller") \
                     and values["controller"] not in self.paired:
                 self.paired.append(str(values["controller"]))
