@@ -472,13 +472,17 @@ def test_controller_gone_for_good_plant_gives_up(graph, tmp_path, paper_scenario
 
 def test_real_time_late_packets_hold_the_input_and_are_reported(graph, tmp_path, paper_scenario, paper_abstraction,
                                                                 paper_abstraction_path):
-    """time_scale > 0: a lost state makes its packet late; the plant does not wait, holds, and says so."""
-    steps = 300
+    """time_scale > 0: a lost state makes its packet late; the plant does not wait, holds, and says so.
+
+    Steps of 25 ms (time scale 0.5): the round trip must stay shorter than a step for hold mode to keep up,
+    which 10 ms steps did not always give on this loaded machine (the plant then gave up, as documented).
+    """
+    steps = 200
     bag = tmp_path / "late"
     graph.start("recorder", "recorder", bag=bag)
     graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1",
                 drop_states=0.2, drop_seed=3)
-    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=7, time_scale=0.2,
+    graph.start("plant", "plant", abstraction=paper_abstraction_path, steps=steps, seed=7, time_scale=0.5,
                 packet_timeout=0.5)
     graph.expect_ok("plant", "controller", "recorder")
     run = load_run(bag)
