@@ -42,6 +42,8 @@ setup(
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/config", sorted(glob("config/*.yaml"))),
         ("share/" + package_name + "/foxglove", ["foxglove/ncs_ltl.json"]),
+        ("share/" + package_name + "/launch", sorted(glob("launch/*.launch.py"))),
+        ("share/" + package_name + "/security", sorted(glob("security/*.xml"))),
         # Executables for 'ros2 run ncs_ltl <node>', which looks in lib/<package>.
         ("lib/" + package_name, sorted(glob("scripts/ros/*"))),
     ],

@@ -55,6 +55,12 @@ class Case:
 
 
 # ---------------------------------------------------------------- helpers
+
+
+def _T(topic: str) -> str:
+    """The name a topic of :mod:`ncs_ltl.ros.messages` is recorded under by nodes in the root namespace."""
+    return topic if topic.startswith("/") else "/" + topic
+
 def _write_text(name: str, text: str, encoding: str = "utf-8") -> Callable[[Path], Path]:
     def make(folder: Path) -> Path:
         p = folder / name
@@ -539,7 +545,7 @@ def _info_edit(node: str, key: str, value: Any) -> Callable[[list, dict, dict], 
                         raw_text = isinstance(value, str) and value.startswith("RAW:")
                         kv.value = value[4:] if raw_text else json.dumps(value)
         for m in msgs:
-            if m[0] == M.TOPIC_RUN_INFO:
+            if m[0] == _T(M.TOPIC_RUN_INFO):
                 m[3] = cdr_edit(m[1], m[3], change)
     return edit
 
@@ -642,21 +648,23 @@ def bag_cases(base_bag: Path, seed: int = SEED) -> list[Case]:
     rewrite("controller_instances_text", lambda m, a, md: md["ncs_ltl.recording"].update(controller_instances="x"),
             REFUSED, "controller_instances")
     rewrite("controller_announcements_removed", lambda m, a, md: m.__setitem__(slice(None), [
-        x for x in m if not (x[0] == M.TOPIC_RUN_INFO and b"ncs_ltl/controller" in x[3])]), REFUSED, "controller")
+        x for x in m if not (x[0] == _T(M.TOPIC_RUN_INFO) and b"ncs_ltl/controller" in x[3])]), FAILED,
+        "no announcement of the run's controller")  # the plant's start still names the plan: checked, but FAILED
     # --- the traffic damaged
     rewrite("truth_step_removed", lambda m, a, md: m.remove(next(
-        x for x in m if x[0] == M.TOPIC_GROUND_TRUTH and _k_of(x) == 50)), REFUSED, "misses step 50")
-    rewrite("truth_step_twice", lambda m, a, md: m.append(next(
-        x for x in m if x[0] == M.TOPIC_GROUND_TRUTH and _k_of(x) == 7)), REFUSED, "twice")
+        x for x in m if x[0] == _T(M.TOPIC_GROUND_TRUTH) and _k_of(x) == 50)), REFUSED, "misses step 50")
+    rewrite("truth_step_twice", lambda m, a, md: m.append(list(next(  # the same record twice: heard twice, harmless
+        x for x in m if x[0] == _T(M.TOPIC_GROUND_TRUTH) and _k_of(x) == 7))), SAME)
+    rewrite("truth_step_twice_different", _truth_twice_different, REFUSED, "two different records of step 7")
     rewrite("truth_state_three_entries", lambda m, a, md: _edit_truth(m, 12, lambda msg: setattr(
         msg, "position", list(msg.position) + [0.0])), REFUSED, "misses step 12")
     rewrite("truth_state_moved", lambda m, a, md: _edit_truth(m, 30, lambda msg: setattr(
         msg, "position", [x + 3.0 for x in msg.position])), FAILED, "outside their tube")
     rewrite("truth_state_nan", lambda m, a, md: _edit_truth(m, 40, lambda msg: setattr(
         msg, "position", [float("nan"), 0.0])), REFUSED, "misses step 40")
-    rewrite("state_malformed_frame", lambda m, a, md: _edit_first(m, M.TOPIC_STATE, lambda msg: setattr(
-        msg.header, "frame_id", "garbage")), FAILED, "malformed")
-    rewrite("packet_removed", lambda m, a, md: m.remove(next(x for x in m if x[0] == M.TOPIC_PACKET)), FAILED,
+    rewrite("state_names_garbled", lambda m, a, md: _edit_first(m, _T(M.TOPIC_STATE), lambda msg: setattr(
+        msg, "name", ["garbage"] * len(msg.name))), FAILED, "state messages of the plant")  # unbound: not the run's
+    rewrite("packet_removed", lambda m, a, md: m.remove(next(x for x in m if x[0] == _T(M.TOPIC_PACKET))), FAILED,
             "packets, the controller sent")
     rewrite("recording_incomplete", lambda m, a, md: md["ncs_ltl.recording"].update(complete="false"), FAILED,
             "closed the bag")
@@ -675,11 +683,20 @@ def _k_of(rec: list) -> int:
     return M.state_from_msg(msg, 50_000_000).k
 
 
+def _truth_twice_different(msgs: list, attachments: dict, metadata: dict) -> None:
+    """Step 7's ground truth recorded a second time with another state."""
+    from ncs_ltl.ros import messages as M
+
+    rec = list(next(x for x in msgs if x[0] == _T(M.TOPIC_GROUND_TRUTH) and _k_of(x) == 7))
+    rec[3] = cdr_edit(rec[1], rec[3], lambda msg: setattr(msg, "position", [x + 0.5 for x in msg.position]))
+    msgs.append(rec)
+
+
 def _edit_truth(msgs: list, k: int, change: Callable[[Any], Any]) -> None:
     from ncs_ltl.ros import messages as M
 
     for rec in msgs:
-        if rec[0] == M.TOPIC_GROUND_TRUTH and _k_of(rec) == k:
+        if rec[0] == _T(M.TOPIC_GROUND_TRUTH) and _k_of(rec) == k:
             rec[3] = cdr_edit(rec[1], rec[3], change)
             return
     raise AssertionError(f"no ground truth at k = {k}")

@@ -104,6 +104,6 @@ def test_controller_cost_parameter_chooses_the_plan(ros_context, paper_abstracti
     finally:
         node.destroy_node()
     for bad in ("fuel", ""):
-        with pytest.raises(NodeParameterError, match="parameter 'cost': cost: expected one of") as info:
+        with pytest.raises(NodeParameterError, match="parameter 'cost': .* not one of transmissions, steps, hops") as info:
             ControllerNode(context=ros_context, parameter_overrides=[ab, Parameter("cost", value=bad)])
         assert "\n" not in str(info.value)
