@@ -48,3 +48,9 @@
     drop_states: 0.0
     # seed of the drop_states draws [in [0, 9.22337e+18]; read-only once the node runs]
     drop_seed: 0
+    # coordinates the scene and the run are drawn on, for n > 2: two or three of x1 .. xn, as 'x1,x3' ('' =
+    # the first two) [read-only once the node runs]
+    projection: ""
+    # publish the scene (ncs/scene: the workspace, the plan's tubes and nominals) [read-only once the node
+    # runs]
+    visualization: true

@@ -56,3 +56,7 @@
     drop_packets: 0.0
     # seed of the drop_packets draws [in [0, 9.22337e+18]; read-only once the node runs]
     drop_seed: 0
+    # publish the run for Foxglove and RViz: ncs/position every step, the trajectory, the transmissions, the
+    # current tube, the metrics, the path (projected as the paired controller's scene) [read-only once the
+    # node runs]
+    visualization: true

@@ -318,18 +318,24 @@ class TubeTracker:
     section 6: at a junction the pair's ``X_L``; in a stay the region). With
     several start samples, the first whose tube holds ``x_k`` (else the least
     violated), as :meth:`SelfTriggeredController.trigger_tube` picks it.
-    Shapes are built once per tube and cached.
+    :meth:`at` costs a few microseconds (a plant calls it every step); the
+    projected :class:`Shape` of a tube is built only when asked for
+    (:meth:`shape`) and then cached.
 
     Parameters
     ----------
     controller : SelfTriggeredController
-        Built for the run's plan (its schedule is all that is used).
+        Built for the run's plan (its schedule and abstraction are all that is used).
     axes : sequence of int
         The projection.
+    start : int
+        The run's step at which the plan starts (0; a plan switched to at step
+        ``s`` is followed from ``s``: its schedule's step ``k - s``).
     """
 
-    def __init__(self, controller: "SelfTriggeredController", axes: Sequence[int]) -> None:
+    def __init__(self, controller: "SelfTriggeredController", axes: Sequence[int], start: int = 0) -> None:
         self.schedule = controller.schedule
+        self.start = int(start)
         self.Zv = np.asarray(controller.abstraction.Z_vertices, dtype=float)
         self.axes = tuple(axes)
         self._shapes: dict[int, Shape] = {}
@@ -337,7 +343,7 @@ class TubeTracker:
         self._last: int | None = None
 
     def _slot(self, k: int, x: FloatArray) -> Any:
-        slots = self.schedule.trigger_slots(k)
+        slots = self.schedule.trigger_slots(k - self.start)
         if len(slots) == 1:
             return slots[0]
         viol = [float(np.max(s.H @ x - s.b)) for s in slots]
@@ -353,13 +359,14 @@ class TubeTracker:
 
     def _margin(self, slot: Any, x: FloatArray) -> float:
         key = id(slot)
-        if key not in self._unit:
+        unit = self._unit.get(key)
+        if unit is None:
             norms = np.linalg.norm(slot.H, axis=1)
-            self._unit[key] = (slot.H / norms[:, None], slot.b / norms)
-        Hn, bn = self._unit[key]
-        return float(np.min(bn - Hn @ x))
+            unit = self._unit[key] = (slot.H / norms[:, None], slot.b / norms)
+        return float((unit[1] - unit[0] @ x).min())
 
     def shape(self, slot: Any) -> Shape:
+        """The projected shape of a tube slot (built once)."""
         key = id(slot)
         if key not in self._shapes:
             if slot.center is not None:
@@ -371,13 +378,13 @@ class TubeTracker:
             self._shapes[key] = shape_of("tube", str(slot.label), V, self.axes)
         return self._shapes[key]
 
-    def at(self, k: int, x: ArrayLike) -> tuple[Shape, float, bool]:
-        """``(shape of X*_k, margin of x, whether the tube changed since the last call)``."""
+    def at(self, k: int, x: ArrayLike) -> tuple[Any, float, bool]:
+        """``(the slot of X*_k, margin of x, whether the tube changed since the last call)``; :meth:`shape` draws it."""
         xv = np.asarray(x, dtype=float)
         slot = self._slot(k, xv)
         changed = id(slot) != self._last
         self._last = id(slot)
-        return self.shape(slot), self._margin(slot, xv), changed
+        return slot, self._margin(slot, xv), changed
 
 
 @dataclass(frozen=True, eq=False)

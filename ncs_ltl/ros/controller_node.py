@@ -89,6 +89,9 @@ PARAMS = (
     Param("drop_states", 0.0, "fault injection: fraction of received states discarded as if lost",
           minimum=0, maximum=0.99, dynamic=True),
     Param("drop_seed", 0, "seed of the drop_states draws", minimum=0, maximum=2 ** 63 - 1),
+    Param("projection", "", "coordinates the scene and the run are drawn on, for n > 2: two or three of x1 .. xn, "
+          "as 'x1,x3' ('' = the first two)"),
+    Param("visualization", True, "publish the scene (ncs/scene: the workspace, the plan's tubes and nominals)"),
 )
 
 SUMMARY = "The controller: answers each state of its plant with an input packet (Algorithm 1)."
@@ -211,6 +214,7 @@ class ControllerNode(NcsNode):
         self._announced_at = 0.0
         self._match_timer = self.steady_timer(0.05, self._announce_matches)
         self._live_timer = self.steady_timer(0.1, self._check_alive)
+        self._setup_viz()
         self.get_logger().info(
             f"instance {self.instance}: plan {' '.join(self.prefix)} ({' '.join(self.cycle)})^w for "
             f"{self.formula!r}, H = {horizon}, abstraction {self.abstraction_path.name} "
@@ -219,6 +223,38 @@ class ControllerNode(NcsNode):
 
     def _t_ns(self) -> int:
         return (self.last_k or 0) * self.period_ns
+
+    # ------------------------------------------------------------ the scene and /diagnostics (issue 11)
+    def _setup_viz(self) -> None:
+        from ..errors import ScenarioError
+        from ..scene import parse_projection
+        from . import viz as V
+
+        try:
+            self.axes = parse_projection(self.params["projection"], self.scenario.n)
+        except ScenarioError as exc:
+            raise NodeParameterError(f"parameter {exc}") from None
+        self.scene_pub = V.publisher(self, V.TOPIC_SCENE) if self.params["visualization"] else None
+        self.diag_pub = V.publisher(self, V.TOPIC_DIAGNOSTICS)
+        self._diag_timer = self.steady_timer(1.0, self._publish_diagnostics)
+        self.publish_scene(self.prefix, self.cycle, self.formula)
+
+    def publish_scene(self, prefix: Sequence[str], cycle: Sequence[str], formula: str = "") -> None:
+        """(Re)publish ``ncs/scene`` for a plan: at start, and after a plan change (a task switch)."""
+        if self.scene_pub is None:
+            return
+        from . import viz as V
+
+        self.scene_pub.publish(V.scene_bytes(self.scenario, self.abstraction, prefix, cycle, self.axes,
+                                             formula or self.formula, self._t_ns(), f"ctl_{self.instance}/"))
+
+    def _publish_diagnostics(self, phase: str = "") -> None:
+        from . import viz as V
+
+        phase = phase or (f"paired with run {self.run_id}" if self.run_id else "waiting for a plant")
+        counters = {"run_id": self.run_id or "", **self._counters()}
+        counters.pop("foreign_announcements", None)
+        self.diag_pub.publish(V.diagnostics_bytes(self, counters, phase, self._t_ns()))
 
     # ------------------------------------------------------------ announcements and pairing
     def describe(self) -> dict[str, Any]:
@@ -230,6 +266,7 @@ class ControllerNode(NcsNode):
             "period_ns": self.period_ns,
             "packet_subscribers": self._matched, "resume": self.resume_mode,
             "authenticated": self.key is not None, "plants": sorted(self.plant_instances),
+            "projection": ",".join(f"x{a + 1}" for a in self.axes),
         }
 
     def _fits(self, values: dict[str, Any]) -> str | None:

@@ -111,9 +111,9 @@ class _Sinks:
             schema = foxglove.Schema(name=type_name, encoding="ros2msg", data=message_definition(type_name).encode())
             self.channels[name] = foxglove.Channel(name, schema=schema, message_encoding="cdr", context=self.ctx)
 
-    def log(self, topic: str, type_name: str, data: dict[str, Any], log_time_ns: int) -> None:
+    def log(self, topic: str, type_name: str, data: dict[str, Any] | bytes, log_time_ns: int) -> None:
         name = _resolved(topic)
-        raw = V.encode(type_name, data)
+        raw = data if isinstance(data, bytes) else V.encode(type_name, data)
         self.writer.write(name, raw, log_time_ns=log_time_ns, publish_time_ns=log_time_ns)
         if name in self.latched:
             self.latched[name].append((raw, log_time_ns))

@@ -75,7 +75,7 @@ import hashlib
 import sys
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
@@ -85,6 +85,7 @@ from ..errors import NcsLtlError
 from ..geometry import Polytope
 from ..simulation import DISTURBANCES, Plant, make_disturbance
 from . import messages as M
+from . import viz as V
 from .common import (
     EXIT_GAVE_UP, Announcer, NcsNode, NodeParameterError, Param, file_param, finish_when, run_node, scenario_for,
 )
@@ -122,7 +123,12 @@ PARAMS = (
     Param("drop_packets", 0.0, "fault injection: fraction of received packets discarded as if lost",
           minimum=0, maximum=0.99, dynamic=True),
     Param("drop_seed", 0, "seed of the drop_packets draws", minimum=0, maximum=2 ** 63 - 1),
+    Param("visualization", True, "publish the run for Foxglove and RViz: ncs/position every step, the trajectory, "
+          "the transmissions, the current tube, the metrics, the path (projected as the paired controller's scene)"),
 )
+
+#: A state farther than this outside its tube X*_k counts as outside (the controller's containment test uses 1e-7).
+TUBE_TOL = 1e-7
 
 SUMMARY = "The plant: simulates the disturbed system, sends its state when the controller asks, publishes /clock."
 
@@ -297,6 +303,8 @@ class ResumePoint:
     last_input: np.ndarray | None
     start: dict[str, Any]
     controller: str
+    history: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # x_0 .. x_{k-1}, as recorded
+    states_sent: int = 0  # state messages of the run in the bag
 
 
 def resume_point(bag: str, scenario: Any, abstraction_sha256: str, key: bytes | None = None) -> ResumePoint:
@@ -348,9 +356,10 @@ def resume_point(bag: str, scenario: Any, abstraction_sha256: str, key: bytes | 
     if not comm:
         raise NodeParameterError(f"{where}: no transmission recorded before k = {k1}")
     k0 = comm[-1]
+    history = np.vstack([by_k[k].x for k in range(k1)])
     if k0 == k1:  # the state of k1 was due (and maybe sent): send it (again)
         return ResumePoint(run.run_id, k1, plant.x, (), k1, comm[-2] if len(comm) > 1 else None, last.u, start,
-                           controller)
+                           controller, history, len(run.states))
     packets = run.packets_by_step()
     pkt = packets.get(k0)
     if pkt is None:
@@ -361,7 +370,7 @@ def resume_point(bag: str, scenario: Any, abstraction_sha256: str, key: bytes | 
     if k1 > steps:
         raise NodeParameterError(f"{where}: the run has reached its last step {steps}")
     return ResumePoint(run.run_id, k1, plant.x, tuple(pkt.inputs[k1 - k0:]), pkt.next_comm_step, k0, last.u, start,
-                       controller)
+                       controller, history, len(run.states))
 
 
 # ---------------------------------------------------------------- the node
@@ -418,6 +427,7 @@ class PlantNode(NcsNode):
                                  M.qos_profile(M.TOPIC_RUN_INFO))
         self.announcer = Announcer(self, key=self.key, stamp=self._t_ns)
         self.heartbeat = Announcer(self, key=self.key, depth=1, stamp=self._t_ns)
+        self._setup_viz()
         self.candidates: dict[str, dict[str, Any]] = {}  # controller instance -> its 'ready' for this run
         self.resumers: dict[str, dict[str, Any]] = {}  # controller instance -> its 'resume' for this run
         self.retired: set[str] = set()  # controllers the plant re-paired away from: never taken back
@@ -465,6 +475,98 @@ class PlantNode(NcsNode):
         period_s = p["step_period"] or self.scenario.model.period or 1.0
         self.step_interval = p["time_scale"] * period_s
         self.hold_when_late = self.step_interval > 0 and p["late_packet"] in ("auto", "hold")
+
+    # ------------------------------------------------------------ visualisation and diagnostics (issue 11)
+    def _setup_viz(self) -> None:
+        """The writers of the run's visualisation topics (with ``visualization`` on) and of ``/diagnostics``."""
+        self.events: V.RunEvents | None = None
+        self.viz_pubs: dict[str, Any] = {}
+        if self.params["visualization"]:
+            for topic in V.PLANT_TOPICS:
+                self.viz_pubs[topic] = V.publisher(self, topic)
+        self.diag_pub = V.publisher(self, V.TOPIC_DIAGNOSTICS)
+        self._diag_timer = self.steady_timer(1.0, self._publish_diagnostics)
+        self._viz_key = ""  # the plan the tube tracker follows
+
+    def _start_viz(self, info: dict[str, Any], horizon: int, sched: Any = None) -> None:
+        """The run's view, projected as the paired controller's scene, its tubes from the controller's plan."""
+        if not self.params["visualization"]:
+            return
+        from ..scene import parse_projection
+
+        try:
+            axes = parse_projection(info.get("projection") or None, self.scenario.n)
+        except NcsLtlError as exc:
+            self.get_logger().warning(f"the controller's projection is refused ({exc}): drawing x1, x2")
+            axes = parse_projection(None, self.scenario.n)
+        plan = info.get("plan") or {}
+        tracker = self._tracker(plan.get("prefix", ()), plan.get("cycle", ()), horizon, axes, sched)
+        r = self.resume
+        self.events = V.RunEvents(axes, self.period_ns, tracker, tag=self.binding.prefix(),
+                                  history=r.history if r is not None else None,
+                                  transmissions=r.states_sent if r is not None else 0)
+        self.outside_tube = 0
+
+    def _tracker(self, prefix: Sequence[str], cycle: Sequence[str], horizon: int, axes: Sequence[int],
+                 sched: Any = None, start: int = 0) -> Any:
+        """The current-tube tracker of a plan (None without an abstraction, or for a plan it cannot follow)."""
+        from ..scene import TubeTracker
+
+        if self.abstraction is None:
+            return None
+        try:
+            if sched is None:
+                from ..control import SelfTriggeredController
+
+                sched = SelfTriggeredController(self.abstraction, tuple(prefix), tuple(cycle), horizon,
+                                                scenario=self.scenario)
+        except NcsLtlError as exc:
+            self.get_logger().warning(f"the controller's plan cannot be drawn ({exc}): no current tube")
+            return None
+        self._viz_key = f"{' '.join(prefix)} ({' '.join(cycle)})"
+        return TubeTracker(sched, axes, start=start)
+
+    def viz_replan(self, prefix: Sequence[str], cycle: Sequence[str], start_step: int) -> None:
+        """Follow a new plan from ``start_step`` on (a task switch): the current tube and the margins are its tubes'."""
+        if self.events is None or self.protocol is None:
+            return
+        tracker = self._tracker(prefix, cycle, self.protocol.horizon, self.events.axes, start=start_step)
+        self.events.tracker = tracker
+
+    def _viz_step(self) -> None:
+        proto = self.protocol
+        assert proto is not None and self.events is not None
+        self._viz_publish(self.events.step(proto.k, proto.plant.x, last=proto.k >= proto.steps))
+        if self.events.margin < -TUBE_TOL:
+            self.outside_tube += 1
+            if self.outside_tube == 1:
+                self.get_logger().warning(f"x_{proto.k} is outside its tube X*_k (by {-self.events.margin:.3g})")
+
+    def _viz_publish(self, events: list) -> None:
+        for topic, _, raw in events:
+            self.viz_pubs[topic].publish(raw)
+
+    def _viz_counters(self) -> dict[str, Any]:
+        if self.events is None:
+            return {}
+        out: dict[str, Any] = {"viz_sent": dict(self.events.sent)}
+        if self.events.tracker is not None:
+            out["outside_tube"] = self.outside_tube
+        return out
+
+    def _publish_diagnostics(self, phase: str = "") -> None:
+        """``/diagnostics`` (about 1 Hz, and at the end): the run's health and the plant's counters."""
+        proto = self.protocol
+        if proto is None:
+            counters: dict[str, Any] = {"run_id": self.run_id}
+            phase = phase or "waiting for a controller" + (" and a recorder" if self.params["wait_for_recorder"]
+                                                           else "")
+        else:
+            counters = {"run_id": self.run_id, "k": proto.k, "steps": proto.steps, **proto.counters,
+                        "foreign": dict(proto.counters["foreign"]), **self._viz_counters()}
+            counters.pop("viz_sent", None)
+            phase = phase or f"running: k = {proto.k} of {proto.steps}"
+        self.diag_pub.publish(V.diagnostics_bytes(self, counters, phase, self._t_ns()))
 
     # ------------------------------------------------------------ run-time parameter changes
     def check_parameter_change(self, name: str, value: Any) -> None:
@@ -604,6 +706,7 @@ class PlantNode(NcsNode):
         proto.controller = controller
         self.protocol = proto
         self.paired_info = info
+        self._start_viz(info, horizon, sched)
         self.announcer.announce("start", {**self.describe(), "controller": controller,
                                           "formula": info.get("formula", ""), "plan": info.get("plan", {}),
                                           "horizon": horizon, "strategy": info.get("strategy", "")})
@@ -614,6 +717,8 @@ class PlantNode(NcsNode):
         self.get_logger().info(f"paired with controller {controller} ({info.get('formula', '?')})"
                                + (" and a recorder" if p["wait_for_recorder"] else "")
                                + f": starting at k = {proto.k}")
+        if self.events is not None:
+            self._viz_step()
         self._advance()
 
     def _maybe_repair(self) -> None:
@@ -647,6 +752,7 @@ class PlantNode(NcsNode):
                 "n": self.scenario.n, "m": self.scenario.m, "late_packet": "hold" if self.hold_when_late else "wait",
                 "max_resends": p["max_resends"], "drop_packets": p["drop_packets"],
                 "authenticated": self.key is not None, "wait_for_recorder": p["wait_for_recorder"],
+                "visualization": p["visualization"],
                 "resumed_at": self.resume.k if self.resume else None}
 
     # ------------------------------------------------------------ the run
@@ -658,13 +764,17 @@ class PlantNode(NcsNode):
                           f"{self.params['max_resends']}) at k = {proto.k}: is the controller running?")
             return
         self.state_pub.publish(proto.state_message(resend))
+        if self.events is not None:
+            self._viz_publish(self.events.transmission(proto.k, proto.plant.x))
         self.debug(lambda: f"state k = {proto.k} sent" + (" (resend)" if resend else "")
                    + f": x = {proto.plant.x.tolist()}")
         self._sent_at = time.monotonic()
 
-    def _publish_truth(self, msg: Any) -> None:
+    def _publish_truth(self, msg: Any, stepped: bool = True) -> None:
         self.gt_pub.publish(msg)
         self._publish_clock()
+        if stepped and self.events is not None:
+            self._viz_step()
 
     def _advance(self) -> None:
         """Lockstep: step until the next transmission (or the end); paced runs leave steps to the timer."""
@@ -712,6 +822,11 @@ class PlantNode(NcsNode):
                 self._send_state(resend=True)
             return
         self.round_trips.append(time.monotonic() - self._sent_at)
+        if self.events is not None:
+            c = proto.counters
+            self._viz_publish(self.events.packet(verdict.k, {
+                "l_star": verdict.l_star, "transmissions": c["states_sent"] - c["resends"], "resends": c["resends"],
+                "margin": self.events.margin}))
         self.debug(lambda: f"packet for k = {verdict.k} accepted: l* = {verdict.l_star}, next state at "
                            f"k = {verdict.next_comm_step}")
         if self.step_interval == 0:
@@ -755,6 +870,7 @@ class PlantNode(NcsNode):
         if not proto.certified:
             self.get_logger().warning(f"{proto.counters['late_steps']} steps ran without their packet (first at "
                                       f"k = {proto.first_late_k}): the tube guarantee is not certified for this run")
+        self._publish_diagnostics("done")
         finish_when(self, 0, self._confirmed, self.params["done_timeout"], self._bye)
 
     _finishing = False
@@ -766,7 +882,9 @@ class PlantNode(NcsNode):
         for timer in (self._timeout_timer, self._step_timer):
             if timer is not None:
                 timer.cancel()
-        self._publish_truth(self.protocol.final_message())
+        self._publish_truth(self.protocol.final_message(), stepped=False)
+        if self.events is not None:  # a run that ends early (the plant gave up): its path so far
+            self._viz_publish(self.events.finish(self.protocol.k))
 
     def _final_counters(self) -> dict[str, Any]:
         proto = self.protocol
@@ -774,6 +892,7 @@ class PlantNode(NcsNode):
         rtt = np.array(self.round_trips) * 1e3
         foreign = dict(proto.counters["foreign"])
         return {**proto.counters, "foreign": foreign, "foreign_announcements": dict(self.foreign_info),
+                **self._viz_counters(),
                 "transmissions": len(set(proto.sent_steps)), "wall_time_s": time.monotonic() - self._t_start,
                 "round_trip_ms": {"n": int(rtt.size), "median": float(np.median(rtt)) if rtt.size else None,
                                   "p99": float(np.percentile(rtt, 99)) if rtt.size else None,
@@ -791,6 +910,7 @@ class PlantNode(NcsNode):
                                            "certified": False, "first_late_step": proto.first_late_k,
                                            "controller": proto.controller})
         self.error_line(reason)
+        self._publish_diagnostics("failed: " + reason)
         finish_when(self, EXIT_GAVE_UP, self._confirmed, self.params["done_timeout"], self._bye)
 
 

@@ -106,6 +106,15 @@ class RecorderNode(NcsNode):
             self.subs[topic] = sub
             self.bag_topics[topic] = sub.topic_name  # resolved: namespace and remapping applied
             self.writer.add_topic(sub.topic_name, spec.type_name, [M.qos_dict(topic)])
+        from . import viz as V
+
+        for topic, spec in V.TOPICS.items():  # issue 11: recorded as they come, for the eye (never the run's counts)
+            sub = self.create_subscription(V._message_class(spec.type_name), topic, self._make_viz_callback(topic),
+                                           V.qos_profile(topic, M.RECORDER_DEPTH), raw=True)
+            self.subs[topic] = sub
+            self.bag_topics[topic] = sub.topic_name
+            self.writer.add_topic(sub.topic_name, spec.type_name, [V.qos_dict(topic)])
+        self.diag_pub = V.publisher(self, V.TOPIC_DIAGNOSTICS)
         self.writer.add_metadata("ncs_ltl.topics", dict(self.bag_topics))
         self.announcer = Announcer(self, key=self.key)
         self.attached: str | None = None
@@ -134,6 +143,7 @@ class RecorderNode(NcsNode):
         self._last_commit = time.monotonic()
         self._check_timer = self.steady_timer(0.02, self._check)
         self._flush_timer = self.steady_timer(p["flush_period"], self._flush)
+        self._diag_timer = self.steady_timer(1.0, self._publish_diagnostics)
         self.get_logger().info(f"recording to {self.writer.path} (topics {', '.join(self.bag_topics.values())})")
 
     # ------------------------------------------------------------ run-time parameter changes
@@ -162,6 +172,30 @@ class RecorderNode(NcsNode):
             if time.monotonic() - self._last_commit > self.params["flush_period"]:
                 self._flush()
         return callback
+
+    def _make_viz_callback(self, topic: str):
+        def callback(data: bytes, info: dict) -> None:
+            if not self._closed:
+                self.writer.write(self.bag_topics[topic], data, self.ros_now_ns(), info.get("source_timestamp"),
+                                  info.get("publication_sequence_number"))
+        return callback
+
+    def _publish_diagnostics(self, phase: str = "") -> None:
+        """``/diagnostics`` about 1 Hz: the bag's state and what it still misses (WARN), foreign sources (WARN)."""
+        from . import viz as V
+
+        if self._closed:
+            return
+        own = {t: self.own_count(t) for t in (M.TOPIC_STATE, M.TOPIC_PACKET, M.TOPIC_GROUND_TRUTH)}
+        n_foreign = sum(sum(v.values()) for v in self._unowned().values())
+        missing = self.missing() if self._done_at is not None else {}
+        extra = [("bag", V.WARN if missing else V.OK, f"missing {missing}" if missing else f"{self.writer.path}"),
+                 ("sources", V.WARN if n_foreign else V.OK,
+                  f"{n_foreign} foreign messages" if n_foreign else "no foreign messages")]
+        counters = {"run_id": self.run_id or "", **{f"own {t}": n for t, n in own.items()},
+                    "recorded": dict(self.writer.counts), "foreign_messages": n_foreign}
+        phase = phase or (f"recording run {self.run_id}" if self.run_id else "waiting for a plant")
+        self.diag_pub.publish(V.diagnostics_bytes(self, counters, phase, self.ros_now_ns(), extra))
 
     def _foreign(self, source: str, topic: str) -> None:
         if self._closed:

@@ -11,36 +11,54 @@ and an offline stream carry the same bytes:
   these bytes, and foxglove-sdk's WebSocket server sends them as they are);
 - :class:`ncs_ltl.ros.bag.BagWriter.write` directly.
 
+What a plant publishes every step goes a faster way: :class:`RunEvents` gives
+CDR bytes from :class:`CdrTemplate` (the library's encoding of the message
+once, its fixed-size fields then written in place: a few microseconds, where
+the generic path costs 100 to 400), and the tube of a slot is encoded once and
+only restamped after.
+
 The readers (:func:`load_viz`, :func:`scene_from_markers`) take messages as
 decoded from a bag by mcap_ros2, or live rclpy ones: anything with the fields.
 
 Topics (relative names: a node started in a namespace publishes
 ``<ns>/ncs/scene``; ``/diagnostics`` is absolute, where diagnostic_aggregator
 and rqt_robot_monitor listen); all RELIABLE, KEEP_LAST (:data:`TOPICS` has the
-depths and durabilities):
+depths and durabilities). The writers of the run's topics offer TRANSIENT_LOCAL,
+as those of the traffic do (:mod:`ncs_ltl.ros.messages`), so that a recorder or
+viewer matched late still gets their recent history; ``/diagnostics`` is
+VOLATILE, as diagnostic_updater's is:
 
-- ``ncs/scene`` (visualization_msgs/MarkerArray, depth 1, transient local;
-  controller): once the plan is known, again after a task switch: DELETEALL,
-  then the outer set, the obstacles, the regions and their labels, the plan's
-  tubes (decimated), the nominals, the plan (:func:`scene_markers`);
-- ``ncs/trajectory`` (visualization_msgs/Marker, depth 1000, transient local;
-  plant): every :data:`TRAJECTORY_CHUNK` steps and at the last step, a
-  LINE_STRIP of the new steps only (id = chunk number; chunks share their ends);
-- ``ncs/path`` (nav_msgs/Path, depth 1, transient local; plant): at the last
-  step (and every ``path_period`` steps if asked), one pose per step ``x_0 .. x_k``;
-- ``ncs/transmissions`` (visualization_msgs/Marker, depth 1000, transient
-  local; plant): with each state message (resends too), a SPHERE at ``x_k``,
-  id = the message's index, text ``k=<k>``;
-- ``ncs/tube`` (visualization_msgs/Marker, depth 10; plant): the current
+- ``ncs/scene`` (visualization_msgs/MarkerArray, depth 1; controller): once the
+  plan is known, again after a task switch: DELETEALL (its ``text`` = the
+  controller, ``ctl_<C>/``), then the outer set, the obstacles, the regions and
+  their labels, the plan's tubes (decimated), the nominals, the plan
+  (:func:`scene_markers`);
+- ``ncs/trajectory`` (visualization_msgs/Marker, depth 1000; plant): every
+  :data:`TRAJECTORY_CHUNK` steps and at the last step, a LINE_STRIP of the new
+  steps only (id = chunk number; chunks share their ends);
+- ``ncs/path`` (nav_msgs/Path, depth 1; plant): at the last step (and every
+  ``path_period`` steps if asked), one pose per step ``x_0 .. x_k``;
+- ``ncs/transmissions`` (visualization_msgs/Marker, depth 1000; plant): with
+  each state message (resends too), a SPHERE at ``x_k``, id = the message's
+  index, text ``k=<k>``;
+- ``ncs/tube`` (visualization_msgs/Marker, depth 100; plant): the current
   trigger tube ``X*_k`` (id 0, replaced), at transmissions and every chunk,
   when it changed;
-- ``ncs/position`` (geometry_msgs/PointStamped, depth 100; plant): every step,
+- ``ncs/position`` (geometry_msgs/PointStamped, depth 1000; plant): every step,
   the projected ``x_k``, for x(t) plots;
-- ``ncs/metrics`` (sensor_msgs/JointState as a named vector, depth 100;
+- ``ncs/metrics`` (sensor_msgs/JointState as a named vector, depth 1000;
   plant): with each accepted packet, ``name`` = :data:`METRICS`, ``position`` =
   their values;
-- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, depth 10; every node):
-  about 1 Hz, :func:`diagnostic_statuses`.
+- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray, depth 10, volatile; every
+  node): about 1 Hz, :func:`diagnostic_statuses`.
+
+**The run binding** of the markers is in their ``text``, which viewers show
+only on TEXT markers: the plant's markers start with ``run_<R>/plant_<P>/``
+(as its joint names do), the scene's DELETEALL holds ``ctl_<C>/``, so that a
+reader of a bag can set apart the markers of another plant or controller on
+the same topics (:func:`load_viz`). ``nav_msgs/Path`` and ``PointStamped`` have
+no field for it. None of these messages is authenticated: they are for the eye;
+the report checks the run from its traffic.
 
 Every message is in the frame :data:`ncs_ltl.scene.FRAME` (``map``), stamped
 with the step's time ``t_k = k h`` (the scene: the time it is published). In a
@@ -53,6 +71,7 @@ from __future__ import annotations
 import importlib
 import json
 import re
+import struct
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -112,19 +131,29 @@ TOPICS: dict[str, VizTopic] = {t.name: t for t in (
     VizTopic(TOPIC_TRAJECTORY, TYPE_MARKER, 1000, True, "plant"),
     VizTopic(TOPIC_PATH, TYPE_PATH, 1, True, "plant"),
     VizTopic(TOPIC_TRANSMISSIONS, TYPE_MARKER, 1000, True, "plant"),
-    VizTopic(TOPIC_TUBE, TYPE_MARKER, 10, False, "plant"),
-    VizTopic(TOPIC_POSITION, TYPE_POINT, 100, False, "plant"),
-    VizTopic(TOPIC_METRICS, TYPE_JOINT_STATE, 100, False, "plant"),
+    VizTopic(TOPIC_TUBE, TYPE_MARKER, 100, True, "plant"),
+    VizTopic(TOPIC_POSITION, TYPE_POINT, 1000, True, "plant"),
+    VizTopic(TOPIC_METRICS, TYPE_JOINT_STATE, 1000, True, "plant"),
     VizTopic(TOPIC_DIAGNOSTICS, TYPE_DIAGNOSTICS, 10, False, "every node"),
 )}
 
 
-def qos_profile(topic: str) -> Any:
-    """The :class:`rclpy.qos.QoSProfile` of a topic of :data:`TOPICS`."""
+#: The topics a plant publishes (what its 'visualization' parameter switches on and off).
+PLANT_TOPICS = tuple(t for t, spec in TOPICS.items() if spec.publisher == "plant")
+
+
+def qos_profile(topic: str, depth: int | None = None) -> Any:
+    """The :class:`rclpy.qos.QoSProfile` of a topic of :data:`TOPICS` (a writer's; a reader's with its own ``depth``).
+
+    A reader asks for the durability the table gives: transient local where the
+    writers offer it (it then gets their history), volatile otherwise (a
+    transient-local reader would not match a volatile writer).
+    """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     spec = TOPICS[topic]
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=spec.depth, reliability=ReliabilityPolicy.RELIABLE,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth or spec.depth,
+                      reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local
                       else DurabilityPolicy.VOLATILE)
 
@@ -201,18 +230,20 @@ def _width(scene: Scene) -> float:
 
 
 # ---------------------------------------------------------------- the scene
-def scene_markers(scene: Scene, t_ns: int = 0) -> dict[str, Any]:
+def scene_markers(scene: Scene, t_ns: int = 0, source: str = "") -> dict[str, Any]:
     """The ``visualization_msgs/MarkerArray`` of a scene (see the module docstring for the layout).
 
-    Namespaces (and what ``text`` holds where the marker draws no text):
-    ``outer``; ``obstacles`` (text = name); ``regions`` (text = ``name:proposition``,
-    a filled TRIANGLE_LIST) and ``labels``; ``tubes/<i->j>/<sample>`` with
-    ``id`` = the tube's index ``l``; ``nominal/<i->j>`` with ``id`` = the
-    sample; ``plan`` (the plan, then the projection, as text).
+    Namespaces (and what ``text`` holds where the marker draws no text): the
+    first marker is a DELETEALL whose text is ``source`` (a controller's
+    ``ctl_<C>/``); ``outer``; ``obstacles`` (text = name); ``regions`` (text =
+    ``name:proposition``, a filled TRIANGLE_LIST) and ``labels``;
+    ``tubes/<i->j>/<sample>`` with ``id`` = the tube's index ``l``;
+    ``nominal/<i->j>`` with ``id`` = the sample; ``plan`` (the plan, then the
+    projection, as text).
     """
     w = _width(scene)
     line = 0.004 * w
-    ms: list[dict] = [_marker("", 0, CUBE, t_ns, action=DELETEALL)]
+    ms: list[dict] = [_marker("", 0, CUBE, t_ns, action=DELETEALL, text=source)]
     if scene.outer is not None:
         kind, pts = _outline_points(scene.outer, "outer")
         ms.append(_marker("outer", 0, kind, t_ns, points=pts, scale=(2 * line, 0, 0), text=scene.outer.name,
@@ -310,11 +341,14 @@ def scene_from_markers(msg: Any) -> Scene | None:
 
 
 # ---------------------------------------------------------------- the run
-def trajectory_marker(chunk: int, points: ArrayLike, t_ns: int, width: float = 0.02) -> dict[str, Any]:
-    """One chunk of the true trajectory: a LINE_STRIP of projected states (the chunk's steps, its ends shared)."""
+def trajectory_marker(chunk: int, points: ArrayLike, t_ns: int, width: float = 0.02, tag: str = "") -> dict[str, Any]:
+    """One chunk of the true trajectory: a LINE_STRIP of projected states (the chunk's steps, its ends shared).
+
+    ``tag`` (the text) is the plant's run binding, ``run_<R>/plant_<P>/``.
+    """
     P = np.atleast_2d(np.asarray(points, dtype=float))
     return _marker("trajectory", chunk, LINE_STRIP, t_ns, points=[point(p, "trajectory") for p in P],
-                   scale=(width, 0, 0), color={"r": 0.12, "g": 0.47, "b": 0.71, "a": 1.0})
+                   scale=(width, 0, 0), color={"r": 0.12, "g": 0.47, "b": 0.71, "a": 1.0}, text=tag)
 
 
 def path_msg(points: ArrayLike, period_ns: int, t_ns: int | None = None) -> dict[str, Any]:
@@ -327,16 +361,20 @@ def path_msg(points: ArrayLike, period_ns: int, t_ns: int | None = None) -> dict
     return {"header": header(last if t_ns is None else t_ns), "poses": poses}
 
 
-def transmission_marker(index: int, k: int, x: ArrayLike, t_ns: int, size: float = 0.12) -> dict[str, Any]:
-    """A SPHERE at the projected ``x_k`` of one state message (``index``: its number, resends included)."""
-    return _marker("transmissions", index, SPHERE, t_ns, scale=(size, size, size), text=f"k={int(k)}",
+def transmission_marker(index: int, k: int, x: ArrayLike, t_ns: int, size: float = 0.12,
+                        tag: str = "") -> dict[str, Any]:
+    """A SPHERE at the projected ``x_k`` of one state message (``index``: its number, resends included).
+
+    Its text is ``<tag>k=<k>`` (``tag``: the plant's run binding).
+    """
+    return _marker("transmissions", index, SPHERE, t_ns, scale=(size, size, size), text=f"{tag}k={int(k)}",
                    position=point(x, "transmission"), color={"r": 0.89, "g": 0.10, "b": 0.11, "a": 1.0})
 
 
-def tube_marker(shape: Shape, t_ns: int, width: float = 0.03) -> dict[str, Any]:
-    """The current tube ``X*_k`` (id 0, replaced by each new one); text = its label."""
+def tube_marker(shape: Shape, t_ns: int, width: float = 0.03, tag: str = "") -> dict[str, Any]:
+    """The current tube ``X*_k`` (id 0, replaced by each new one); text = ``<tag><its label>``."""
     kind, pts = _outline_points(shape, "current_tube")
-    return _marker("current_tube", 0, kind, t_ns, points=pts, scale=(width, 0, 0), text=shape.name,
+    return _marker("current_tube", 0, kind, t_ns, points=pts, scale=(width, 0, 0), text=tag + shape.name,
                    color={"r": 1.0, "g": 0.5, "b": 0.0, "a": 1.0})
 
 
@@ -364,29 +402,39 @@ def _count(counters: Mapping[str, Any], key: str) -> int:
         return 0
 
 
-def diagnostic_statuses(node: str, counters: Mapping[str, Any], hardware_id: str = "") -> list[dict[str, Any]]:
+def diagnostic_statuses(node: str, counters: Mapping[str, Any], hardware_id: str = "", phase: str = "",
+                        extra: Iterable[tuple[str, int, str]] = ()) -> list[dict[str, Any]]:
     """The ``diagnostic_msgs/DiagnosticStatus`` entries of a node, named ``ncs_ltl/<node>: <what>``.
 
-    Levels, from the node's counters (keys absent count as 0):
+    ``node`` is the node's name, with its namespace when it has one
+    (``robot1/plant``), so that systems side by side stay apart on the one
+    ``/diagnostics``. Levels, from the node's counters (keys absent count as 0):
 
+    - ``run``: OK, ``phase`` as its message (only when a phase is given);
     - ``tube``: ERROR when ``outside_tube`` > 0 (a state left its tube: the
       guarantee no longer holds), else OK;
     - ``timing``: WARN when ``late_steps`` > 0 (steps ran without their packet,
       not certified), else OK;
     - ``link``: WARN when ``resends`` or ``timeouts`` > 0 (a lossy or slow link), else OK;
-    - ``messages``: WARN when any ``rejected`` (a dict reason -> count) > 0, else OK.
+    - ``messages``: WARN when any ``rejected`` (a dict reason -> count) > 0, else OK;
+    - ``sources``: WARN when ``foreign`` (a dict source -> count) > 0: someone
+      else speaks on the run's topics, refused;
+    - then ``extra``, ``(what, level, message)`` each (the recorder's bag).
 
     Only the statuses whose counters the node keeps are reported (a plant
-    has all four, a controller ``messages``, a recorder none but its summary).
-    Every counter goes into ``values`` as a key-value (JSON for structures).
+    has all of them, a controller ``tube`` and ``messages``). Every counter goes
+    into ``values`` as a key-value (JSON for structures).
     """
-    values = [{"key": str(k), "value": v if isinstance(v, str) else json.dumps(v)} for k, v in counters.items()]
+    values = [{"key": str(k), "value": v if isinstance(v, str) else json.dumps(v, default=str)}
+              for k, v in counters.items()]
     out: list[dict[str, Any]] = []
 
     def status(what: str, level: int, message: str) -> None:
         out.append({"level": level, "name": f"ncs_ltl/{node}: {what}", "message": message,
                     "hardware_id": hardware_id, "values": values})
 
+    if phase:
+        status("run", OK, phase)
     if "outside_tube" in counters:
         n = _count(counters, "outside_tube")
         status("tube", ERROR if n else OK, f"{n} states outside their tube" if n else "every state in its tube")
@@ -401,6 +449,13 @@ def diagnostic_statuses(node: str, counters: Mapping[str, Any], hardware_id: str
         n = _count(counters, "rejected")
         bad = ", ".join(f"{v} {k}" for k, v in dict(rej).items() if v) if isinstance(rej, Mapping) else str(n)
         status("messages", WARN if n else OK, f"{n} rejected ({bad})" if n else "no rejections")
+    if "foreign" in counters:
+        n = _count(counters, "foreign")
+        sources = len(counters["foreign"]) if isinstance(counters["foreign"], Mapping) else 0
+        status("sources", WARN if n else OK, f"{n} foreign messages refused ({sources} sources)" if n
+               else "no foreign messages")
+    for what, level, message in extra:
+        status(what, level, message)
     if not out:
         status("run", OK, "running")
     return out
@@ -497,15 +552,18 @@ class VizRecord:
     Attributes
     ----------
     scene : Scene or None
-        From the last ``ncs/scene`` message (None in a bag recorded before the scene was published).
+        From the last ``ncs/scene`` message of the run's controller (None in a bag recorded
+        before the scene was published, or with the visualisation off).
     path : ndarray (N + 1, d) or None
         From the last ``ncs/path`` message.
     trajectory : ndarray or None
-        The ``ncs/trajectory`` chunks joined (their shared ends once).
+        The ``ncs/trajectory`` chunks of the run's plant joined (their shared ends once).
     transmissions : list of (index, k, point)
-        The ``ncs/transmissions`` markers in bag order.
+        The ``ncs/transmissions`` markers of the run's plant in bag order.
     topics : dict
         Relative topic -> the resolved name found in the bag.
+    foreign : dict
+        Relative topic -> markers set apart as another plant's or controller's (their binding).
     """
 
     scene: Scene | None
@@ -513,6 +571,7 @@ class VizRecord:
     trajectory: np.ndarray | None
     transmissions: list[tuple[int, int, np.ndarray]] = field(default_factory=list)
     topics: dict[str, str] = field(default_factory=dict)
+    foreign: dict[str, int] = field(default_factory=dict)
 
 
 def find_topic(topics: Iterable[str], relative: str) -> str | None:
@@ -523,13 +582,49 @@ def find_topic(topics: Iterable[str], relative: str) -> str | None:
     return found[0] if found else None
 
 
-def load_viz(bag: Any) -> VizRecord:
-    """Read the visualisation topics of a :class:`ncs_ltl.ros.bag.Bag`."""
-    resolved = {rel: t for rel in TOPICS if (t := find_topic(bag.topics, rel)) is not None}
+_PLANT_TAG = re.compile(r"^run_([0-9a-f]{16})/plant_([0-9a-f]{16})/")
+_CTL_TAG = re.compile(r"^ctl_([0-9a-f]{16})/")
+
+
+def _own(text: str, pattern: re.Pattern, group: int, instances: set[str] | None) -> tuple[bool, str]:
+    """Whether a marker's text binds it to one of ``instances`` (unbound, or no instances given: yes), and the rest."""
+    m = pattern.match(str(text))
+    if m is None:
+        return True, str(text)
+    return instances is None or m.group(group) in instances, str(text)[m.end():]
+
+
+def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterable[str] | None = None) -> VizRecord:
+    """Read the visualisation topics of a :class:`ncs_ltl.ros.bag.Bag`.
+
+    With ``plants`` and ``controllers`` (the run's instances, from
+    :func:`ncs_ltl.ros.bag.load_run`) the markers bound to another plant or
+    controller are set apart (counted in :attr:`VizRecord.foreign`); unbound
+    ones (an offline stream's) are taken.
+    """
+    recorded = bag.metadata.get("ncs_ltl.topics", {}) if hasattr(bag, "metadata") else {}
+    resolved = {}
+    for rel in TOPICS:
+        t = recorded.get(rel) if recorded.get(rel) in bag.topics else find_topic(bag.topics, rel)
+        if t is not None:
+            resolved[rel] = t
+    plant_set = set(plants) if plants is not None else None
+    ctl_set = set(controllers) if controllers is not None else None
+    foreign: dict[str, int] = {}
+
+    def apart(topic: str) -> None:
+        foreign[topic] = foreign.get(topic, 0) + 1
+
     scene = None
     if TOPIC_SCENE in resolved:
-        msgs = bag.decoded(resolved[TOPIC_SCENE])
-        scene = scene_from_markers(msgs[-1]) if msgs else None
+        for msg in reversed(bag.decoded(resolved[TOPIC_SCENE])):
+            first = msg.markers[0] if len(msg.markers) else None
+            if first is not None and first.action == DELETEALL and not _own(first.text, _CTL_TAG, 1, ctl_set)[0]:
+                apart(TOPIC_SCENE)
+                continue
+            scene = scene_from_markers(msg)
+            if scene is not None:
+                break
     d = scene.dim if scene is not None else 2
     path = None
     if TOPIC_PATH in resolved:
@@ -539,8 +634,14 @@ def load_viz(bag: Any) -> VizRecord:
                             dtype=float).reshape(-1, 3)[:, :d]
     trajectory = None
     if TOPIC_TRAJECTORY in resolved:
-        chunks = {int(m.id): np.array([[p.x, p.y, p.z] for p in m.points], dtype=float).reshape(-1, 3)[:, :d]
-                  for m in bag.decoded(resolved[TOPIC_TRAJECTORY]) if m.ns == "trajectory"}
+        chunks = {}
+        for m in bag.decoded(resolved[TOPIC_TRAJECTORY]):
+            if m.ns != "trajectory":
+                continue
+            if not _own(m.text, _PLANT_TAG, 2, plant_set)[0]:
+                apart(TOPIC_TRAJECTORY)
+                continue
+            chunks[int(m.id)] = np.array([[p.x, p.y, p.z] for p in m.points], dtype=float).reshape(-1, 3)[:, :d]
         if chunks:
             parts = [chunks[c] if i == 0 else chunks[c][1:] for i, c in enumerate(sorted(chunks))]
             trajectory = np.vstack(parts)
@@ -549,10 +650,14 @@ def load_viz(bag: Any) -> VizRecord:
         for m in bag.decoded(resolved[TOPIC_TRANSMISSIONS]):
             if m.ns != "transmissions" or m.action != ADD:
                 continue
-            k = re.fullmatch(r"k=(\d+)", str(m.text))
+            mine, rest = _own(m.text, _PLANT_TAG, 2, plant_set)
+            if not mine:
+                apart(TOPIC_TRANSMISSIONS)
+                continue
+            k = re.fullmatch(r"k=(\d+)", rest)
             pos = m.pose.position
             tx.append((int(m.id), int(k.group(1)) if k else -1, np.array([pos.x, pos.y, pos.z])[:d]))
-    return VizRecord(scene, path, trajectory, tx, resolved)
+    return VizRecord(scene, path, trajectory, tx, resolved, foreign)
 
 
 # ---------------------------------------------------------------- the run, step by step
@@ -575,15 +680,87 @@ def packet_msg(t_ns: int, names: Sequence[str], inputs: ArrayLike, period_ns: in
     return {"header": header(t_ns), "joint_names": list(names), "points": points}
 
 
-Event = tuple[str, str, dict[str, Any]]
+Event = tuple[str, str, bytes]
+
+
+# ---------------------------------------------------------------- CDR templates
+def _sentinel_doubles(count: int, first: int = 0) -> tuple[float, ...]:
+    """Distinct doubles near 1e300 (bit patterns 0x7E5A...), which no field of a drawn message holds."""
+    return tuple(struct.unpack("<d", struct.pack("<Q", 0x7E5A_0000_0000_0000 + first + i))[0] for i in range(count))
+
+
+_S_SEC, _S_NSEC, _S_ID = 0x5A5A_0A01, 0x1A5A_0A02, 0x5A5A_0A03  # int32 / uint32 sentinels (nanosec < 1e9)
+_TEXT_SENTINEL = b"\x7f"
+
+
+class CdrTemplate:
+    """The CDR bytes of one message layout, encoded once by mcap_ros2, whose fixed-size fields are then written in place.
+
+    Why by hand: a plant publishes some of these messages every step, and the
+    generic ways cost 100 to 400 us each (mcap_ros2's encoder is pure Python;
+    rclpy converts a Marker field by field, about 40 us even for a reused
+    object), where writing a few fields into a copy of the bytes costs 2 or 3.
+    The layout (alignment, padding, lengths) stays the library's: the template
+    is mcap_ros2's encoding of a message whose patched fields hold sentinel
+    values, and each field's offset is where its sentinel's bytes occur, exactly
+    once (anything else is refused). So a field of variable size (a string, a
+    sequence) can be patched only at the size it had in the template: a text of
+    another length, or another number of points, needs a template of its own.
+
+    Parameters
+    ----------
+    type_name : str
+    data : mapping
+        The message as a dict (the builders of this module), the sentinels in place.
+    fields : mapping
+        Name -> ``(struct format, sentinel)``: ``("iI", (sec, nanosec))`` for a stamp,
+        ``("3d", (x, y, z))`` for a point, ``("5s", b"\\x7f" * 5)`` for a 5-byte text.
+    """
+
+    __slots__ = ("raw", "fields")
+
+    def __init__(self, type_name: str, data: Mapping[str, Any], fields: Mapping[str, tuple[str, Any]]) -> None:
+        self.raw = encode(type_name, data)
+        self.fields: dict[str, tuple[struct.Struct, int]] = {}
+        for name, (fmt, sentinel) in fields.items():
+            st = struct.Struct("<" + fmt)
+            pattern = st.pack(*sentinel) if isinstance(sentinel, tuple) else st.pack(sentinel)
+            if self.raw.count(pattern) != 1:
+                raise NcsLtlError(f"{type_name}: field {name!r} is not found once in the template's bytes")
+            self.fields[name] = (st, self.raw.index(pattern))
+
+    def render(self, **values: Any) -> bytes:
+        """The message with these field values (each given as its format packs it: a tuple for several)."""
+        buf = bytearray(self.raw)
+        for name, v in values.items():
+            st, off = self.fields[name]
+            if isinstance(v, tuple):
+                st.pack_into(buf, off, *v)
+            else:
+                st.pack_into(buf, off, v)
+        return bytes(buf)
+
+
+def _stamp_fields(data: dict[str, Any]) -> dict[str, tuple[str, Any]]:
+    """Put the stamp sentinel into ``data['header']`` and return its template field."""
+    data["header"]["stamp"] = {"sec": _S_SEC, "nanosec": _S_NSEC}
+    return {"stamp": ("iI", (_S_SEC, _S_NSEC))}
+
+
+def _split(t_ns: int) -> tuple[int, int]:
+    return divmod(int(t_ns), 1_000_000_000)
+
+
+def _xyz(d: Mapping[str, float]) -> tuple[float, float, float]:
+    return d["x"], d["y"], d["z"]
 
 
 class RunEvents:
     """The visualisation messages of a run, as the plant publishes them (the offline stream does the same).
 
-    Each method returns the ``(topic, type, message dict)`` to publish now, so
-    that a node and an offline stream emit the same messages at the same steps
-    (the module docstring's table says when each topic is published):
+    Each method returns the ``(topic, type, CDR bytes)`` to publish now, so that
+    a node and an offline stream emit the same messages at the same steps (the
+    module docstring's table says when each topic is published):
 
     - :meth:`step` at every step ``k`` with the true ``x_k``: ``ncs/position``;
       every ``chunk`` steps (and at the last step) the trajectory chunk and, if it
@@ -592,6 +769,10 @@ class RunEvents:
       current tube, if it changed);
     - :meth:`packet` with every accepted packet: ``ncs/metrics``;
     - :meth:`diagnostics` about once a second: ``/diagnostics``.
+
+    The bytes are those :func:`encode` gives for the builders' dicts (the tests
+    check it), made from :class:`CdrTemplate` s: a step costs a few
+    microseconds. :attr:`sent` counts the messages per topic.
 
     Parameters
     ----------
@@ -606,10 +787,18 @@ class RunEvents:
     path_period : int
         Also publish the whole path every ``path_period`` steps (0: at the last step only; each
         such message is O(k) bytes).
+    tag : str
+        The run binding that starts the markers' text (``run_<R>/plant_<P>/``; '' offline).
+    history : array (K, n), optional
+        The true states ``x_0 .. x_{K-1}`` of a run resumed at ``K`` (the path and
+        the chunks then cover the whole run); the first :meth:`step` is ``K``.
+    transmissions : int
+        State messages sent before (a resumed run): the first marker's id.
     """
 
     def __init__(self, axes: Sequence[int], period_ns: int, tracker: Any = None, *, chunk: int = TRAJECTORY_CHUNK,
-                 path_period: int = 0) -> None:
+                 path_period: int = 0, tag: str = "", history: ArrayLike | None = None,
+                 transmissions: int = 0) -> None:
         if chunk < 1:
             raise NcsLtlError(f"trajectory chunk: must be at least 1 step, got {chunk}")
         self.axes = list(axes)
@@ -617,21 +806,94 @@ class RunEvents:
         self.tracker = tracker
         self.chunk = int(chunk)
         self.path_period = int(path_period)
+        self.tag = str(tag)
         self.points: list[np.ndarray] = []
-        self.n_transmissions = 0
+        if history is not None and len(history):
+            H = np.atleast_2d(np.asarray(history, dtype=float))
+            self.points = [row[self.axes] for row in H]
+        self.n_transmissions = int(transmissions)
         self._tube_sent: int | None = None
         self._tube_now: Any = None
         self.margin = float("nan")
+        self.sent: dict[str, int] = {}
+        self._templates: dict[tuple, CdrTemplate] = {}
 
     def _t(self, k: int) -> int:
         return int(k) * self.period_ns
 
+    def _count(self, out: list[Event]) -> list[Event]:
+        for topic, _, _ in out:
+            self.sent[topic] = self.sent.get(topic, 0) + 1
+        return out
+
+    # ------------------------------------------------------------ templates
+    def _template(self, key: tuple, make: Any) -> CdrTemplate:
+        tpl = self._templates.get(key)
+        if tpl is None:
+            tpl = self._templates[key] = make()
+        return tpl
+
+    def position_bytes(self, p: np.ndarray, t_ns: int) -> bytes:
+        def make() -> CdrTemplate:
+            s = _sentinel_doubles(3)
+            data = position_msg([0.0], 0)
+            data["point"] = {"x": s[0], "y": s[1], "z": s[2]}
+            return CdrTemplate(TYPE_POINT, data, {**_stamp_fields(data), "point": ("3d", s)})
+
+        return self._template(("position",), make).render(stamp=_split(t_ns), point=_xyz(position_msg(p, 0)["point"]))
+
+    def transmission_bytes(self, index: int, k: int, p: np.ndarray, t_ns: int) -> bytes:
+        text = f"{self.tag}k={int(k)}".encode()
+
+        def make() -> CdrTemplate:
+            s = _sentinel_doubles(3)
+            data = transmission_marker(_S_ID, 0, [0.0, 0.0], 0)
+            data["pose"]["position"] = {"x": s[0], "y": s[1], "z": s[2]}
+            data["text"] = (_TEXT_SENTINEL * len(text)).decode()
+            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "id": ("i", _S_ID), "position": ("3d", s),
+                                                   "text": (f"{len(text)}s", _TEXT_SENTINEL * len(text))})
+
+        return self._template(("transmission", len(text)), make).render(
+            stamp=_split(t_ns), id=int(index), position=_xyz(point(p, "transmission")), text=text)
+
+    def trajectory_bytes(self, chunk: int, P: np.ndarray, t_ns: int) -> bytes:
+        q = P.shape[0]
+
+        def make() -> CdrTemplate:
+            s = _sentinel_doubles(3 * q)
+            data = trajectory_marker(_S_ID, np.zeros((q, 2)), 0, tag=self.tag)
+            data["points"] = [{"x": s[3 * i], "y": s[3 * i + 1], "z": s[3 * i + 2]} for i in range(q)]
+            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "id": ("i", _S_ID), "points": (f"{3 * q}d", s)})
+
+        coords = tuple(v for row in P for v in _xyz(point(row, "trajectory")))
+        return self._template(("trajectory", q), make).render(stamp=_split(t_ns), id=int(chunk), points=coords)
+
+    def tube_bytes(self, slot: Any, t_ns: int) -> bytes:
+        """The current tube's marker: encoded once per tube, then only restamped."""
+        def make() -> CdrTemplate:
+            data = tube_marker(self.tracker.shape(slot), 0, tag=self.tag)
+            return CdrTemplate(TYPE_MARKER, data, _stamp_fields(data))
+
+        return self._template(("tube", id(slot)), make).render(stamp=_split(t_ns))
+
+    def metrics_bytes(self, values: Mapping[str, float], t_ns: int) -> bytes:
+        names = tuple(str(k) for k in values)
+
+        def make() -> CdrTemplate:
+            s = _sentinel_doubles(len(names))
+            data = metrics_msg(0, dict(zip(names, s)))
+            return CdrTemplate(TYPE_JOINT_STATE, data, {**_stamp_fields(data), "values": (f"{len(names)}d", s)})
+
+        return self._template(("metrics", names), make).render(
+            stamp=_split(t_ns), values=tuple(float(v) for v in values.values()))
+
+    # ------------------------------------------------------------ the events
     def _tube(self, k: int) -> list[Event]:
-        shape = self._tube_now
-        if shape is None or id(shape) == self._tube_sent:
+        slot = self._tube_now
+        if slot is None or id(slot) == self._tube_sent:
             return []
-        self._tube_sent = id(shape)
-        return [(TOPIC_TUBE, TYPE_MARKER, tube_marker(shape, self._t(k)))]
+        self._tube_sent = id(slot)
+        return [(TOPIC_TUBE, TYPE_MARKER, self.tube_bytes(slot, self._t(k)))]
 
     def step(self, k: int, x: ArrayLike, *, last: bool = False) -> list[Event]:
         """Messages of step ``k`` (call once per step, ``k = 0, 1, ...``)."""
@@ -642,37 +904,60 @@ class RunEvents:
         self.points.append(p)
         if self.tracker is not None:
             self._tube_now, self.margin, _ = self.tracker.at(k, xv)
-        out: list[Event] = [(TOPIC_POSITION, TYPE_POINT, position_msg(p, self._t(k)))]
+        t = self._t(k)
+        out: list[Event] = [(TOPIC_POSITION, TYPE_POINT, self.position_bytes(p, t))]
         if (k > 0 and k % self.chunk == 0) or (last and k % self.chunk):
             first = (k - 1) // self.chunk * self.chunk
-            out.append((TOPIC_TRAJECTORY, TYPE_MARKER, trajectory_marker(first // self.chunk,
-                                                                         np.vstack(self.points[first:k + 1]),
-                                                                         self._t(k))))
+            out.append((TOPIC_TRAJECTORY, TYPE_MARKER,
+                        self.trajectory_bytes(first // self.chunk, np.vstack(self.points[first:k + 1]), t)))
         if k % self.chunk == 0 or last:
             out += self._tube(k)
         if last or (self.path_period and k > 0 and k % self.path_period == 0):
-            out.append((TOPIC_PATH, TYPE_PATH, path_msg(np.vstack(self.points), self.period_ns, self._t(k))))
-        return out
+            out.append((TOPIC_PATH, TYPE_PATH, encode(TYPE_PATH, path_msg(np.vstack(self.points), self.period_ns, t))))
+        return self._count(out)
 
     def transmission(self, k: int, x: ArrayLike) -> list[Event]:
         """The marker of one state message (after :meth:`step` of the same ``k``)."""
         p = np.asarray(x, dtype=float)[self.axes]
-        out = [(TOPIC_TRANSMISSIONS, TYPE_MARKER, transmission_marker(self.n_transmissions, k, p, self._t(k)))]
+        out = [(TOPIC_TRANSMISSIONS, TYPE_MARKER, self.transmission_bytes(self.n_transmissions, k, p, self._t(k)))]
         self.n_transmissions += 1
-        return out + self._tube(k)
+        return self._count(out + self._tube(k))
 
     def packet(self, k: int, values: Mapping[str, float]) -> list[Event]:
         """``ncs/metrics`` of an accepted packet (values keyed as :data:`METRICS`)."""
-        return [(TOPIC_METRICS, TYPE_JOINT_STATE, metrics_msg(self._t(k), values))]
+        return self._count([(TOPIC_METRICS, TYPE_JOINT_STATE, self.metrics_bytes(values, self._t(k)))])
 
     def diagnostics(self, k: int, statuses: Iterable[Mapping[str, Any]]) -> list[Event]:
-        return [(TOPIC_DIAGNOSTICS, TYPE_DIAGNOSTICS, diagnostics_msg(self._t(k), statuses))]
+        return [(TOPIC_DIAGNOSTICS, TYPE_DIAGNOSTICS, encode(TYPE_DIAGNOSTICS, diagnostics_msg(self._t(k), statuses)))]
+
+
+# ---------------------------------------------------------------- for the nodes
+def publisher(node: Any, topic: str) -> Any:
+    """An rclpy publisher of a topic of :data:`TOPICS`, with its QoS (it publishes CDR bytes or messages)."""
+    return node.create_publisher(_message_class(TOPICS[topic].type_name), topic, qos_profile(topic))
+
+
+def scene_bytes(scenario: Any, abstraction: Any, prefix: Sequence[str], cycle: Sequence[str], axes: Sequence[int],
+                formula: str, t_ns: int, source: str) -> bytes:
+    """The CDR bytes of the ``ncs/scene`` MarkerArray of a plan (:func:`scene_markers` of :func:`build_scene`)."""
+    from ..scene import build_scene
+
+    scene = build_scene(scenario, abstraction, prefix, cycle, axes=axes, formula=formula)
+    return encode(TYPE_MARKER_ARRAY, scene_markers(scene, t_ns, source=source))
+
+
+def diagnostics_bytes(node: Any, counters: Mapping[str, Any], phase: str, t_ns: int,
+                      extra: Iterable[tuple[str, int, str]] = ()) -> bytes:
+    """The ``/diagnostics`` message of a node (its name with its namespace, its instance as hardware id)."""
+    statuses = diagnostic_statuses(node.get_fully_qualified_name().lstrip("/"), counters, node.instance, phase,
+                                   extra)
+    return encode(TYPE_DIAGNOSTICS, diagnostics_msg(t_ns, statuses))
 
 
 # ---------------------------------------------------------------- the report's figure from a bag
 #: Said by the report (and under the figure) when a bag holds no scene markers.
-NO_SCENE = ("the bag holds no scene markers (recorded by a version that did not publish ncs/scene): "
-            "the workspace and tubes are drawn from the stored abstraction")
+NO_SCENE = ("the bag holds no scene markers (recorded by a version that did not publish ncs/scene, or with the "
+            "visualisation off): the workspace and tubes are drawn from the stored abstraction")
 
 
 def bag_figure_data(record: VizRecord, scenario: Any, controller: Any, ground_truth: ArrayLike,
@@ -723,5 +1008,7 @@ def describe_scene(record: VizRecord) -> str:
         return "missing: " + NO_SCENE
     n_tx = len(record.transmissions)
     path = f"path of {record.path.shape[0]} poses" if record.path is not None else "no path"
+    apart = sum(record.foreign.values())
     return (f"markers of {len(sc.regions)} regions, {len(sc.obstacles)} obstacles, {len(sc.tubes)} tubes, "
-            f"{len(sc.nominals)} nominals (projection {','.join(sc.axis_names)}); {path}; {n_tx} transmission markers")
+            f"{len(sc.nominals)} nominals (projection {','.join(sc.axis_names)}); {path}; {n_tx} transmission markers"
+            + (f"; {apart} markers of other plants or controllers set apart" if apart else ""))
