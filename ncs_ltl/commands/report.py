@@ -271,7 +271,7 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     figure_path = None
     from ..ros.viz import bag_figure_data, describe_scene, load_viz  # issue 11: the figure from the markers
 
-    viz = load_viz(run.bag)
+    viz = load_viz(run.bag, run.plant_instances, run.controller_instances)  # the run's markers only
     if draw:
         from ..plotting import draw_run_figure
 

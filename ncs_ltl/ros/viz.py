@@ -587,11 +587,17 @@ _CTL_TAG = re.compile(r"^ctl_([0-9a-f]{16})/")
 
 
 def _own(text: str, pattern: re.Pattern, group: int, instances: set[str] | None) -> tuple[bool, str]:
-    """Whether a marker's text binds it to one of ``instances`` (unbound, or no instances given: yes), and the rest."""
+    """Whether a marker's text binds it to one of ``instances``, and the rest of the text.
+
+    No instances given (or none known: an offline stream's bag): every marker is
+    taken. Given: only those bound to one of them, so that a stranger on the
+    run's topics (bound to another instance, or unbound) cannot draw into the
+    run's figure.
+    """
     m = pattern.match(str(text))
     if m is None:
-        return True, str(text)
-    return instances is None or m.group(group) in instances, str(text)[m.end():]
+        return not instances, str(text)
+    return not instances or m.group(group) in instances, str(text)[m.end():]
 
 
 def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterable[str] | None = None) -> VizRecord:
@@ -599,8 +605,11 @@ def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterabl
 
     With ``plants`` and ``controllers`` (the run's instances, from
     :func:`ncs_ltl.ros.bag.load_run`) the markers bound to another plant or
-    controller are set apart (counted in :attr:`VizRecord.foreign`); unbound
-    ones (an offline stream's) are taken.
+    controller, and unbound ones, are set apart (counted in
+    :attr:`VizRecord.foreign`); without (or an offline stream's bag, which
+    knows no instances) every marker is taken. ``nav_msgs/Path`` has no field
+    for a binding: with instances, the last path is taken only if it is what
+    the run's plant drew in its bound trajectory chunks.
     """
     recorded = bag.metadata.get("ncs_ltl.topics", {}) if hasattr(bag, "metadata") else {}
     resolved = {}
@@ -608,8 +617,8 @@ def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterabl
         t = recorded.get(rel) if recorded.get(rel) in bag.topics else find_topic(bag.topics, rel)
         if t is not None:
             resolved[rel] = t
-    plant_set = set(plants) if plants is not None else None
-    ctl_set = set(controllers) if controllers is not None else None
+    plant_set = {p for p in plants if p} if plants is not None else None
+    ctl_set = {c for c in controllers if c} if controllers is not None else None
     foreign: dict[str, int] = {}
 
     def apart(topic: str) -> None:
@@ -645,6 +654,10 @@ def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterabl
         if chunks:
             parts = [chunks[c] if i == 0 else chunks[c][1:] for i, c in enumerate(sorted(chunks))]
             trajectory = np.vstack(parts)
+    if plant_set and path is not None and trajectory is not None and (
+            path.shape != trajectory.shape or not np.allclose(path, trajectory, rtol=0, atol=1e-9)):
+        apart(TOPIC_PATH)  # unbound, and not what the run's plant drew in its (bound) chunks: someone else's
+        path = None
     tx: list[tuple[int, int, np.ndarray]] = []
     if TOPIC_TRANSMISSIONS in resolved:
         for m in bag.decoded(resolved[TOPIC_TRANSMISSIONS]):
@@ -817,6 +830,7 @@ class RunEvents:
         self.margin = float("nan")
         self.sent: dict[str, int] = {}
         self._templates: dict[tuple, CdrTemplate] = {}
+        self.ended = False  # the last step's chunk and path were given
 
     def _t(self, k: int) -> int:
         return int(k) * self.period_ns
@@ -906,6 +920,12 @@ class RunEvents:
             self._tube_now, self.margin, _ = self.tracker.at(k, xv)
         t = self._t(k)
         out: list[Event] = [(TOPIC_POSITION, TYPE_POINT, self.position_bytes(p, t))]
+        out += self._chunk_and_path(k, last)
+        return self._count(out)
+
+    def _chunk_and_path(self, k: int, last: bool) -> list[Event]:
+        t = self._t(k)
+        out: list[Event] = []
         if (k > 0 and k % self.chunk == 0) or (last and k % self.chunk):
             first = (k - 1) // self.chunk * self.chunk
             out.append((TOPIC_TRAJECTORY, TYPE_MARKER,
@@ -914,7 +934,15 @@ class RunEvents:
             out += self._tube(k)
         if last or (self.path_period and k > 0 and k % self.path_period == 0):
             out.append((TOPIC_PATH, TYPE_PATH, encode(TYPE_PATH, path_msg(np.vstack(self.points), self.period_ns, t))))
-        return self._count(out)
+        self.ended = self.ended or last
+        return out
+
+    def finish(self, k: int) -> list[Event]:
+        """At the end of a run that stopped before its last step (a plant that gave up): the last chunk and the
+        path so far, as :meth:`step` gives them at a last step (nothing when that step was already ``last``)."""
+        if self.ended or not self.points:
+            return []
+        return self._count(self._chunk_and_path(len(self.points) - 1, True))
 
     def transmission(self, k: int, x: ArrayLike) -> list[Event]:
         """The marker of one state message (after :meth:`step` of the same ``k``)."""
