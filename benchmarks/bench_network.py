@@ -14,10 +14,15 @@ integration test does), ``--runs`` times, and prints:
   run time, transmissions, resends and timeouts;
 - the same run authenticated (a shared key: an HMAC-SHA256 tag on every
   message, checked by plant, controller and recorder): run time and round trip;
+- the same run with the visualisation off (plant and controller
+  ``visualization: false``: no scene, path, markers, position; issue 11),
+  run alternately with the ones above, and the cost of the visualisation
+  (target: at most 20 % slower with it on);
 - for reference, the offline ``simulate`` of the same run (no network).
 
 Every networked run is checked against the offline one (same transmissions).
-Usage: ``.venv/bin/python benchmarks/bench_network.py [--runs 3] [--steps 800] [--abstraction FILE]``.
+Usage: ``.venv/bin/python benchmarks/bench_network.py [--runs 3] [--steps 800] [--abstraction FILE] [--viz-only]``
+(``--viz-only``: only the rows with the visualisation on and off).
 """
 
 from __future__ import annotations
@@ -43,12 +48,14 @@ from ncs_ltl.simulation import PAPER_FORMULAS, simulate  # noqa: E402
 
 
 def networked_run(abstraction: Path, bag: Path, steps: int, seed: int, domain: int,
-                  drop: float = 0.0, key_file: Path | None = None) -> tuple[float, dict]:
+                  drop: float = 0.0, key_file: Path | None = None, viz: bool = True) -> tuple[float, dict]:
     """One run through :func:`ncs_ltl.ros.network.run_network`; ``drop`` = fraction lost each way (seeded)."""
-    extra = {}
+    extra: dict = {"plant": {}, "controller": {}}
     if drop:
         extra = {"plant": {"drop_packets": drop, "drop_seed": seed, "packet_timeout": 0.05},
                  "controller": {"drop_states": drop, "drop_seed": seed + 1}}
+    if not viz:
+        extra["plant"]["visualization"] = extra["controller"]["visualization"] = False
     net = run_network(abstraction, "phi1", bag=bag, steps=steps, seed=seed, domain_id=domain, extra_params=extra,
                       logdir=bag.parent / f"{bag.name}_logs", key_file=key_file)
     key = key_file.read_bytes().strip() if key_file else None
@@ -63,6 +70,7 @@ def main() -> int:
     ap.add_argument("--domain", type=int, default=None, help="ROS domain id (default: a free one)")
     ap.add_argument("--abstraction", type=Path, default=None)
     ap.add_argument("--drop", type=float, default=0.1, help="loss of the lossy-link rows, each way (default 0.1)")
+    ap.add_argument("--viz-only", action="store_true", help="only the visualisation on / off rows")
     args = ap.parse_args()
 
     scenario = load_scenario(ROOT / "config" / "paper_example.yaml")
@@ -82,7 +90,13 @@ def main() -> int:
 
         domain = args.domain if args.domain is not None else free_domain_id()
         totals, walls, rtts, tx = [], [], [], []
+        off_walls, off_totals = [], []
         for i in range(args.runs):
+            total, c = networked_run(path, tmpd / f"noviz{i}", args.steps, args.seed, domain, viz=False)
+            if load_run(tmpd / f"noviz{i}").comm_steps.tolist() != sim.comm_steps.tolist():
+                raise SystemExit(f"run {i} without visualisation: the transmissions differ from the offline run")
+            off_walls.append(c["wall_time_s"])
+            off_totals.append(total)
             total, c = networked_run(path, tmpd / f"bag{i}", args.steps, args.seed, domain)
             run = load_run(tmpd / f"bag{i}")
             if run.comm_steps.tolist() != sim.comm_steps.tolist():
@@ -92,7 +106,7 @@ def main() -> int:
             tx.append(c["transmissions"])
             rtts.append(c["round_trip_ms"])
         lossy = []  # (wall of the run, transmissions, resends, timeouts, whole run)
-        for i in range(args.runs):
+        for i in range(0 if args.viz_only else args.runs):
             total, c = networked_run(path, tmpd / f"lossy{i}", args.steps, args.seed, domain, drop=args.drop)
             if load_run(tmpd / f"lossy{i}").comm_steps.tolist() != sim.comm_steps.tolist():
                 raise SystemExit(f"lossy run {i}: the networked transmissions differ from the offline run")
@@ -100,7 +114,7 @@ def main() -> int:
         key = tmpd / "key"
         key.write_bytes(b"a shared secret for the benchmark, 32 bytes or more\n")
         keyed = []  # (wall of the run, round trip median, whole run)
-        for i in range(args.runs):
+        for i in range(0 if args.viz_only else args.runs):
             total, c = networked_run(path, tmpd / f"keyed{i}", args.steps, args.seed, domain, key_file=key)
             if load_run(tmpd / f"keyed{i}", key=key.read_bytes().strip()).comm_steps.tolist() != \
                     sim.comm_steps.tolist():
@@ -113,7 +127,7 @@ def main() -> int:
     print(f"networked system, phi1, {args.steps} steps, seed {args.seed}, {args.runs} runs, "
           f"{tx[0]} transmissions per run (offline: {sim.transmissions}), {os.cpu_count()} CPUs")
     print(f"{'measure':<52} {'median':>10} {'min':>9} {'max':>9}  target")
-    print(f"{'lockstep run, plant k = 0 .. last step [s]':<52} {np.median(walls):>10.3f} {min(walls):>9.3f} "
+    print(f"{'lockstep run, plant k = 0 .. last step, viz on [s]':<52} {np.median(walls):>10.3f} {min(walls):>9.3f} "
           f"{max(walls):>9.3f}  < 15 s")
     print(f"{'whole run incl. start-up, discovery, exit [s]':<52} {np.median(totals):>10.3f} {min(totals):>9.3f} "
           f"{max(totals):>9.3f}")
@@ -121,6 +135,15 @@ def main() -> int:
           f"{max(med):>9.3f}  median < 2 ms")
     print(f"{'state -> packet round trip, p99 per run [ms]':<52} {np.median(p99):>10.3f} {min(p99):>9.3f} "
           f"{max(p99):>9.3f}")
+    print(f"{'visualisation off, plant k = 0 .. last step [s]':<52} {np.median(off_walls):>10.3f} "
+          f"{min(off_walls):>9.3f} {max(off_walls):>9.3f}")
+    print(f"{'visualisation off, whole run incl. start-up [s]':<52} {np.median(off_totals):>10.3f} "
+          f"{min(off_totals):>9.3f} {max(off_totals):>9.3f}")
+    slower = np.median(walls) / np.median(off_walls) - 1
+    print(f"{'visualisation on vs off, lockstep run (medians)':<52} {slower:>+10.1%} {'':>9} {'':>9}  <= +20 %")
+    if args.viz_only:
+        print(f"{'offline simulate, same run (no network) [s]':<52} {t_sim:>10.3f}")
+        return 0
     lw = [r[0] for r in lossy]
     print(f"{f'lossy link ({args.drop:.0%} each way), plant k = 0 .. last [s]':<52} {np.median(lw):>10.3f} "
           f"{min(lw):>9.3f} {max(lw):>9.3f}")

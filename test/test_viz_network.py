@@ -196,3 +196,59 @@ def test_projection_naming_a_missing_coordinate_is_one_line(tmp_path, paper_abst
     lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
     assert lines == ["controller: error: parameter projection: coordinate x7 does not exist "
                      "(the state has 2: x1 .. x2)"], out.stderr
+
+
+def _copy_with(src: Path, dst: Path, extra: list[tuple[str, bytes]]) -> None:
+    """The bag ``src`` written again to ``dst`` (every message, attachment and record), then ``extra`` messages."""
+    from mcap.reader import make_reader
+
+    from ncs_ltl.ros.bag import BagWriter, bag_file
+
+    w = BagWriter(dst)
+    last = 0
+    with open(bag_file(src), "rb") as f:
+        reader = make_reader(f)
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            w.add_topic(channel.topic, schema.name)
+            w.write(channel.topic, message.data, message.log_time, message.publish_time, message.sequence)
+            last = max(last, message.log_time)
+        f.seek(0)
+        for att in make_reader(f).iter_attachments():
+            w.attach(att.name, att.data, att.media_type)
+        f.seek(0)
+        for md in make_reader(f).iter_metadata():
+            w.add_metadata(md.name, dict(md.metadata))
+    for i, (topic, data) in enumerate(extra):
+        w.write(topic, data, last + 1 + i)
+    w.close()
+
+
+def test_strangers_on_the_viz_topics_neither_crash_nor_draw_into_the_report(run_bag, tmp_path, capsys,
+                                                                            paper_scenario):
+    """Garbage bytes, an unbound scene, another controller's scene, unbound and foreign transmission markers and
+    a path that is not the plant's, all after the run's own: the report still draws the run's own markers."""
+    from ncs_ltl.ros import viz as V
+    from ncs_ltl.scene import workspace_scene
+
+    topics = _read(run_bag)
+    scene_t = next(t for t in topics if t.endswith("ncs/scene"))
+    tx_t = next(t for t in topics if t.endswith("ncs/transmissions"))
+    path_t = next(t for t in topics if t.endswith("ncs/path"))
+    fake = V.scene_markers(workspace_scene(paper_scenario), 0)
+    fake["markers"] = fake["markers"][:1] + fake["markers"][3:]          # a region short: not the run's scene
+    other = dict(fake, markers=[dict(fake["markers"][0], text="ctl_" + "0" * 16 + "/")] + fake["markers"][1:])
+    extra = [(scene_t, b"\x00\x01\x00\x00garbage"), (scene_t, V.encode(V.TYPE_MARKER_ARRAY, fake)),
+             (scene_t, V.encode(V.TYPE_MARKER_ARRAY, other)),
+             (tx_t, V.encode(V.TYPE_MARKER, V.transmission_marker(0, 5, [9.0, 9.0], 0))),
+             (tx_t, V.encode(V.TYPE_MARKER, V.transmission_marker(1, 6, [9.0, 9.0], 0,
+                                                                  tag=f"run_{'1' * 16}/plant_{'2' * 16}/"))),
+             (tx_t, b"\x00\x01\x00\x00\xff"),
+             (path_t, V.encode(V.TYPE_PATH, V.path_msg([[9.0, 9.0]] * 3, 10 ** 8)))]
+    bag = tmp_path / "hostile_bag"
+    _copy_with(run_bag, bag, extra)
+    rep = _report(bag, tmp_path / "fig.png", capsys)
+    assert rep["scene"].startswith("markers of 4 regions"), rep["scene"]
+    assert f"path of {STEPS + 1} poses" in rep["scene"]
+    n_states = len(topics[next(t for t in topics if t.endswith("ncs/state"))])
+    assert f"; {n_states} transmission markers" in rep["scene"]
+    assert "7 markers of other plants or controllers set apart" in rep["scene"], rep["scene"]

@@ -531,8 +531,11 @@ class Bag:
     def on(self, topic: str) -> list[BagMessage]:
         return [m for m in self.messages if m.topic == topic]
 
-    def decoded(self, topic: str) -> list[Any]:
-        """The messages of a topic decoded with their ``ros2msg`` schema (attribute access like rclpy's)."""
+    def decoded(self, topic: str, skip_bad: bool = False) -> list[Any]:
+        """The messages of a topic decoded with their ``ros2msg`` schema (attribute access like rclpy's).
+
+        ``skip_bad``: an undecodable message is None in the list (else a :class:`BagError`).
+        """
         msgs = self.on(topic)
         if not msgs:
             return []
@@ -541,9 +544,18 @@ class Bag:
             raise BagError(f"{self.path}: {topic} has messages but no schema")
         try:
             decoder = DecoderFactory().decoder_for(MessageEncoding.CDR, schema)
+            if skip_bad:
+                return [_decode_or_none(decoder, m.data) for m in msgs]
             return [decoder(m.data) for m in msgs]
         except Exception as exc:  # the CDR decoder raises plain errors on corrupt data
             raise BagError(f"{self.path}: cannot decode a {schema.name} message on {topic} ({exc})") from None
+
+
+def _decode_or_none(decoder: Any, data: bytes) -> Any:
+    try:
+        return decoder(data)
+    except Exception:  # noqa: BLE001 - the CDR decoder raises plain errors on corrupt data
+        return None
 
 
 def bag_file(path: str | Path) -> Path:

@@ -624,27 +624,33 @@ def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterabl
     def apart(topic: str) -> None:
         foreign[topic] = foreign.get(topic, 0) + 1
 
+    def decoded(rel: str) -> list[Any]:
+        """The messages of a topic; undecodable ones (raw bytes someone published) set apart, not fatal."""
+        msgs = bag.decoded(resolved[rel], skip_bad=True)
+        for _ in range(sum(m is None for m in msgs)):
+            apart(rel)
+        return [m for m in msgs if m is not None]
+
     scene = None
     if TOPIC_SCENE in resolved:
-        for msg in reversed(bag.decoded(resolved[TOPIC_SCENE])):
+        for msg in reversed(decoded(TOPIC_SCENE)):
             first = msg.markers[0] if len(msg.markers) else None
-            if first is not None and first.action == DELETEALL and not _own(first.text, _CTL_TAG, 1, ctl_set)[0]:
+            bound = first is not None and first.action == DELETEALL
+            if not _own(first.text if bound else "", _CTL_TAG, 1, ctl_set)[0]:
                 apart(TOPIC_SCENE)
                 continue
-            scene = scene_from_markers(msg)
+            try:
+                scene = scene_from_markers(msg)
+            except Exception:  # noqa: BLE001 - markers that are not a scene (too few points for a hull...)
+                scene = None
             if scene is not None:
                 break
+            apart(TOPIC_SCENE)
     d = scene.dim if scene is not None else 2
-    path = None
-    if TOPIC_PATH in resolved:
-        msgs = bag.decoded(resolved[TOPIC_PATH])
-        if msgs:
-            path = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msgs[-1].poses],
-                            dtype=float).reshape(-1, 3)[:, :d]
     trajectory = None
     if TOPIC_TRAJECTORY in resolved:
         chunks = {}
-        for m in bag.decoded(resolved[TOPIC_TRAJECTORY]):
+        for m in decoded(TOPIC_TRAJECTORY):
             if m.ns != "trajectory":
                 continue
             if not _own(m.text, _PLANT_TAG, 2, plant_set)[0]:
@@ -654,13 +660,19 @@ def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterabl
         if chunks:
             parts = [chunks[c] if i == 0 else chunks[c][1:] for i, c in enumerate(sorted(chunks))]
             trajectory = np.vstack(parts)
-    if plant_set and path is not None and trajectory is not None and (
-            path.shape != trajectory.shape or not np.allclose(path, trajectory, rtol=0, atol=1e-9)):
-        apart(TOPIC_PATH)  # unbound, and not what the run's plant drew in its (bound) chunks: someone else's
-        path = None
+    path = None
+    if TOPIC_PATH in resolved:
+        for msg in reversed(decoded(TOPIC_PATH)):  # the last, or with instances the last the plant's chunks confirm
+            path = np.array([[p.pose.position.x, p.pose.position.y, p.pose.position.z] for p in msg.poses],
+                            dtype=float).reshape(-1, 3)[:, :d]
+            if not plant_set or trajectory is None or (
+                    path.shape == trajectory.shape and np.allclose(path, trajectory, rtol=0, atol=1e-9)):
+                break
+            apart(TOPIC_PATH)  # unbound, and not what the run's plant drew in its (bound) chunks: someone else's
+            path = None
     tx: list[tuple[int, int, np.ndarray]] = []
     if TOPIC_TRANSMISSIONS in resolved:
-        for m in bag.decoded(resolved[TOPIC_TRANSMISSIONS]):
+        for m in decoded(TOPIC_TRANSMISSIONS):
             if m.ns != "transmissions" or m.action != ADD:
                 continue
             mine, rest = _own(m.text, _PLANT_TAG, 2, plant_set)
