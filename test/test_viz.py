@@ -424,3 +424,53 @@ def test_layout_is_the_generators_and_names_our_topics():
     assert '"/diagnostics"' in text and '"panelType": "ThreeDee"' in text and '"panelType": "Plot"' in text
     setup = (REPO / "setup.py").read_text()
     assert '("share/" + package_name + "/foxglove", ["foxglove/ncs_ltl.json"])' in setup
+
+
+def test_run_events_bytes_are_the_libraries_encoding_of_the_builders(paper_scenario, paper_abstraction):
+    """The CDR templates (fields written in place) give exactly mcap_ros2's bytes of the builders' messages."""
+    from ncs_ltl.control import SelfTriggeredController
+    from ncs_ltl.planning import plan
+    from ncs_ltl.ros import viz as V
+    from ncs_ltl.scene import TubeTracker
+    from ncs_ltl.simulation import PAPER_FORMULAS, simulate
+
+    pl = plan(paper_abstraction, PAPER_FORMULAS["phi1"])
+    sim = simulate(paper_scenario, paper_abstraction, pl, 60, "uniform", 4)
+    ctrl = SelfTriggeredController(paper_abstraction, pl.prefix, pl.cycle, sim.horizon, scenario=paper_scenario)
+    period, tag, axes = 10 ** 8, "run_" + "a" * 16 + "/plant_" + "b" * 16 + "/", (0, 1)
+    ev = V.RunEvents(axes, period, TubeTracker(ctrl, axes), tag=tag)
+    comm = set(sim.comm_steps.tolist())
+    seen: dict[str, int] = {}
+    n_tx = 0
+    for k, x in enumerate(sim.states):
+        out = ev.step(k, x, last=k == len(sim.states) - 1)
+        if k in comm:
+            out += ev.transmission(k, x)
+            out += ev.packet(k, {"l_star": 3.0, "transmissions": float(n_tx), "resends": 0.0, "margin": ev.margin})
+        for topic, type_name, raw in out:
+            seen[topic] = seen.get(topic, 0) + 1
+            t = k * period
+            p = np.asarray(x)[list(axes)]
+            if topic == V.TOPIC_POSITION:
+                want = V.position_msg(p, t)
+            elif topic == V.TOPIC_TRANSMISSIONS:
+                want = V.transmission_marker(n_tx, k, p, t, tag=tag)
+                n_tx += 1
+            elif topic == V.TOPIC_TRAJECTORY:
+                first = (k - 1) // V.TRAJECTORY_CHUNK * V.TRAJECTORY_CHUNK
+                want = V.trajectory_marker(first // V.TRAJECTORY_CHUNK, sim.states[first:k + 1][:, list(axes)], t,
+                                           tag=tag)
+            elif topic == V.TOPIC_TUBE:
+                slot = ev.tracker.at(k, x)[0]
+                want = V.tube_marker(ev.tracker.shape(slot), t, tag=tag)
+            elif topic == V.TOPIC_METRICS:
+                want = V.metrics_msg(t, {"l_star": 3.0, "transmissions": float(n_tx - 1), "resends": 0.0,
+                                         "margin": ev.margin})
+            elif topic == V.TOPIC_PATH:
+                want = V.path_msg(sim.states[:, list(axes)], period, t)
+            else:
+                raise AssertionError(topic)
+            assert raw == V.encode(type_name, want), (topic, k)
+    assert seen[V.TOPIC_POSITION] == len(sim.states) and seen[V.TOPIC_TRANSMISSIONS] == len(comm)
+    assert seen[V.TOPIC_PATH] == 1 and seen[V.TOPIC_TUBE] >= 1 and seen[V.TOPIC_TRAJECTORY] == 6
+    assert ev.finish(60) == []                                  # the last step gave its chunk and path already
