@@ -12,7 +12,8 @@
     ros2 run ncs_ltl plant, with the ROS arguments "-e /ncs_ltl/plant" (and so on for each node)
 
   Topic names are relative to the profile's namespace (ns="/": /ncs/state, /clock). For a system
-  under a namespace, copy the profiles with ns="/robot1" (their topics become /robot1/ncs/...).
+  under a namespace, copy the profiles with ns="/robot1" (their topics become /robot1/ncs/...;
+  diagnostics stays /diagnostics, where diagnostic_aggregator listens: keep it in a ns="/" profile).
   Besides its own topics every node has what any rclpy node uses: it publishes /rosout and
   /parameter_events and answers its parameter services (ros2 param). The test suite checks the
   policy against the topics each node really publishes and subscribes (from the ROS graph).
@@ -27,6 +28,13 @@
             <topic>ncs/ground_truth</topic>
             <topic>ncs/run_info</topic>
             <topic>clock</topic>
+            <topic>ncs/trajectory</topic>
+            <topic>ncs/path</topic>
+            <topic>ncs/transmissions</topic>
+            <topic>ncs/tube</topic>
+            <topic>ncs/position</topic>
+            <topic>ncs/metrics</topic>
+            <topic>diagnostics</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
           </topics>
@@ -52,6 +60,8 @@
           <topics publish="ALLOW">
             <topic>ncs/packet</topic>
             <topic>ncs/run_info</topic>
+            <topic>ncs/scene</topic>
+            <topic>diagnostics</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
           </topics>
@@ -77,6 +87,7 @@
         <profile ns="/" node="recorder">
           <topics publish="ALLOW">
             <topic>ncs/run_info</topic>
+            <topic>diagnostics</topic>
             <topic>rosout</topic>
             <topic>parameter_events</topic>
           </topics>
@@ -86,6 +97,14 @@
             <topic>ncs/ground_truth</topic>
             <topic>ncs/run_info</topic>
             <topic>clock</topic>
+            <topic>ncs/scene</topic>
+            <topic>ncs/trajectory</topic>
+            <topic>ncs/path</topic>
+            <topic>ncs/transmissions</topic>
+            <topic>ncs/tube</topic>
+            <topic>ncs/position</topic>
+            <topic>ncs/metrics</topic>
+            <topic>diagnostics</topic>
           </topics>
           <services reply="ALLOW">
             <service>~/describe_parameters</service>
