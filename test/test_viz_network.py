@@ -176,7 +176,8 @@ def test_a_bag_without_scene_markers_still_reports_and_says_so(tmp_path, paper_a
         bag = tmp_path / "bag_no_scene"
         net = run_network(paper_abstraction_path, "phi1", bag=bag, steps=40, seed=1, time_scale=0.0,
                           domain_id=g.domain_id, logdir=tmp_path / "logs",
-                          extra_params={"controller": {"visualization": False}, "plant": {"packet_timeout": 20.0}})
+                          extra_params={"controller": {"visualization": False},
+                                        "plant": {"packet_timeout": 0.3, "drop_packets": 0.3, "drop_seed": 2}})
         assert net.ok, net
     finally:
         g.close()
@@ -184,6 +185,14 @@ def test_a_bag_without_scene_markers_still_reports_and_says_so(tmp_path, paper_a
     rep = _report(bag, fig, capsys)
     assert rep["scene"].startswith("missing: the bag holds no scene markers"), rep["scene"]
     assert fig.is_file()
+    # the lossy link in /diagnostics: the plant's last word (published before its 'done') says WARN, with the counts
+    topics = _read(bag)
+    assert not any(t.endswith("ncs/scene") and topics[t] for t in topics)
+    link = [s for d in topics["/diagnostics"] for s in d.status if s.name == "ncs_ltl/plant: link"]
+    values = {kv.key: kv.value for kv in link[-1].values}
+    assert int(values["resends"]) >= 1 and link[-1].level == 1, (link[-1].message, values)
+    run = [s for d in topics["/diagnostics"] for s in d.status if s.name == "ncs_ltl/plant: run"]
+    assert run[-1].message == "done" and run[-1].level == 0
 
 
 def test_projection_naming_a_missing_coordinate_is_one_line(tmp_path, paper_abstraction_path):

@@ -487,6 +487,7 @@ class PlantNode(NcsNode):
         self.diag_pub = V.publisher(self, V.TOPIC_DIAGNOSTICS)
         self._diag_timer = self.steady_timer(1.0, self._publish_diagnostics)
         self._viz_key = ""  # the plan the tube tracker follows
+        self._viz_pending: list = []  # lockstep: the viz messages of the steps since the last state sent
 
     def _start_viz(self, info: dict[str, Any], horizon: int, sched: Any = None) -> None:
         """The run's view, projected as the paired controller's scene, its tubes from the controller's plan."""
@@ -543,7 +544,16 @@ class PlantNode(NcsNode):
                 self.get_logger().warning(f"x_{proto.k} is outside its tube X*_k (by {-self.events.margin:.3g})")
 
     def _viz_publish(self, events: list) -> None:
+        """Lockstep: kept until the next state is sent (then published while the controller computes); paced: now."""
+        if self.step_interval == 0:
+            self._viz_pending.extend(events)
+            return
         for topic, _, raw in events:
+            self.viz_pubs[topic].publish(raw)
+
+    def _viz_flush(self) -> None:
+        pending, self._viz_pending = self._viz_pending, []
+        for topic, _, raw in pending:
             self.viz_pubs[topic].publish(raw)
 
     def _viz_counters(self) -> dict[str, Any]:
@@ -766,6 +776,7 @@ class PlantNode(NcsNode):
         self.state_pub.publish(proto.state_message(resend))
         if self.events is not None:
             self._viz_publish(self.events.transmission(proto.k, proto.plant.x))
+            self._viz_flush()
         self.debug(lambda: f"state k = {proto.k} sent" + (" (resend)" if resend else "")
                    + f": x = {proto.plant.x.tolist()}")
         self._sent_at = time.monotonic()
@@ -863,6 +874,7 @@ class PlantNode(NcsNode):
             return
         self._stop()
         counters = self._final_counters()
+        self._publish_diagnostics("done")  # before 'done': the recorder may close its bag right after it
         self.announcer.announce("done", {**self.describe(), "counters": counters, "certified": proto.certified,
                                          "first_late_step": proto.first_late_k, "controller": proto.controller})
         self.get_logger().info(f"run over at k = {proto.k}: {counters['transmissions']} transmissions "
@@ -870,7 +882,6 @@ class PlantNode(NcsNode):
         if not proto.certified:
             self.get_logger().warning(f"{proto.counters['late_steps']} steps ran without their packet (first at "
                                       f"k = {proto.first_late_k}): the tube guarantee is not certified for this run")
-        self._publish_diagnostics("done")
         finish_when(self, 0, self._confirmed, self.params["done_timeout"], self._bye)
 
     _finishing = False
@@ -885,6 +896,7 @@ class PlantNode(NcsNode):
         self._publish_truth(self.protocol.final_message(), stepped=False)
         if self.events is not None:  # a run that ends early (the plant gave up): its path so far
             self._viz_publish(self.events.finish(self.protocol.k))
+        self._viz_flush()
 
     def _final_counters(self) -> dict[str, Any]:
         proto = self.protocol
@@ -906,11 +918,11 @@ class PlantNode(NcsNode):
             return
         proto.waiting_k = None
         self._stop()  # the ground truth ends at the step the plant stopped at
+        self._publish_diagnostics("failed: " + reason)
         self.announcer.announce("failed", {**self.describe(), "counters": self._final_counters(), "reason": reason,
                                            "certified": False, "first_late_step": proto.first_late_k,
                                            "controller": proto.controller})
         self.error_line(reason)
-        self._publish_diagnostics("failed: " + reason)
         finish_when(self, EXIT_GAVE_UP, self._confirmed, self.params["done_timeout"], self._bye)
 
 

@@ -410,7 +410,8 @@ def diagnostic_statuses(node: str, counters: Mapping[str, Any], hardware_id: str
     (``robot1/plant``), so that systems side by side stay apart on the one
     ``/diagnostics``. Levels, from the node's counters (keys absent count as 0):
 
-    - ``run``: OK, ``phase`` as its message (only when a phase is given);
+    - ``run``: ``phase`` as its message (only when a phase is given), ERROR
+      when it starts with ``failed`` (the plant gave up), else OK;
     - ``tube``: ERROR when ``outside_tube`` > 0 (a state left its tube: the
       guarantee no longer holds), else OK;
     - ``timing``: WARN when ``late_steps`` > 0 (steps ran without their packet,
@@ -434,7 +435,7 @@ def diagnostic_statuses(node: str, counters: Mapping[str, Any], hardware_id: str
                     "hardware_id": hardware_id, "values": values})
 
     if phase:
-        status("run", OK, phase)
+        status("run", ERROR if phase.startswith("failed") else OK, phase)
     if "outside_tube" in counters:
         n = _count(counters, "outside_tube")
         status("tube", ERROR if n else OK, f"{n} states outside their tube" if n else "every state in its tube")
