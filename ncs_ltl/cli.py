@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plan": ("ncs_ltl.commands.plan", "plan an LTL formula over a saved abstraction"),
     "simulate": ("ncs_ltl.commands.simulate", "closed-loop self-triggered simulation"),
     "network": ("ncs_ltl.commands.network", "run plant, controller and recorder as processes over ROS 2"),
+    "campaign": ("ncs_ltl.commands.campaign", "many checked runs (seeds x formulas x disturbances) on every core"),
     "sweep": ("ncs_ltl.commands.sweep", "the front of transmissions against steps per task over nominal speeds"),
     "report": ("ncs_ltl.commands.report", "transmissions and guarantee check of a recorded bag"),
     "demo": ("ncs_ltl.commands.demo", "the main job: the whole pipeline on the built-in example"),

@@ -12,7 +12,9 @@
   or from the markers and the path recorded in a bag
   (:func:`ncs_ltl.ros.viz.bag_figure_data`);
 - :func:`front_figure`: transmissions against steps per task over a sweep of
-  nominal speeds (``ncs-ltl sweep``).
+  nominal speeds (``ncs-ltl sweep``);
+- :func:`histogram_figure`: histograms side by side (``ncs-ltl campaign``:
+  transmissions per lap under each disturbance model).
 
 Plots show the first two coordinates of the scene's projection (:mod:`ncs_ltl.scene`).
 """
@@ -380,5 +382,44 @@ def front_figure(points: Sequence[Any], path: str | Path, *, title: str | None =
     ax.legend(fontsize=8, title="filled: on the front; labels: nominal speed", title_fontsize=7)
     if title:
         ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path, dpi)
+
+
+def histogram_figure(panels: Sequence[tuple[str, str, dict[str, Sequence[float]]]], path: str | Path, *,
+                     title: str | None = None, dpi: int = 130) -> Path:
+    """Histograms side by side, one panel per ``(title, x label, {series label: values})``, one outline per series.
+
+    Integer bins (the values are counts of transmissions, or rates drawn at
+    their own resolution); used by ``ncs-ltl campaign`` for transmissions per
+    lap (or sends per 100 steps in a final stay), one series per disturbance model.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    cols = max(1, min(3, len(panels)))
+    rows = max(1, -(-len(panels) // cols))
+    fig = Figure(figsize=(5.2 * cols, 3.8 * rows))
+    FigureCanvasAgg(fig)
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    for ax, (name, xlabel, series) in zip(axes, panels):
+        values = [np.asarray(v, dtype=float) for v in series.values() if len(v)]
+        if values:
+            lo = np.floor(min(v.min() for v in values))
+            hi = np.ceil(max(v.max() for v in values))
+            bins = np.arange(lo - 0.5, hi + 1.5, max(1.0, np.ceil((hi - lo + 1) / 120)))
+            for label, v in series.items():
+                if len(v):
+                    ax.hist(np.asarray(v, dtype=float), bins=bins, histtype="step", linewidth=1.4,
+                            label=f"{label} ({len(v)})")
+            ax.legend(fontsize=7)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("count")
+        ax.grid(True, alpha=0.3)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     return _save(fig, path, dpi)
