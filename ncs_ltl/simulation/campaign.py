@@ -36,7 +36,7 @@ from ..config import Scenario
 from ..control.self_triggered import SelfTriggeredController
 from ..errors import ScenarioError
 from .checks import verify_run
-from .disturbance import DISTURBANCES, uniform_in
+from .disturbance import DISTURBANCES, MIRRORS_PACKETS, uniform_in
 from .loop import simulate
 from .metrics import LapFigures, StayFigures, fewest_sends, fit_by_step, stay_limit_of, task_figures
 from .tables import PAPER_WINDOW, aligned, resolve_formula
@@ -320,15 +320,19 @@ class CampaignContext:
         sc = self.scenario
         self.regions = [(r.name, r.polytope) for r in sc.regions]
         self.init_region = sc.region(self.abstraction.init).polytope
-        self._controllers: dict[tuple[str, str], SelfTriggeredController] = {}
+        self._controllers: dict[tuple[str, str, bool], SelfTriggeredController] = {}
 
-    def controller(self, name: str, strategy: str) -> SelfTriggeredController:
-        key = (name, strategy)
+    def controller(self, name: str, strategy: str, disturbance: str) -> SelfTriggeredController:
+        """The controller of a formula and strategy, built once (one that remembers its packets for the models
+        that mirror them)."""
+        mirrors = disturbance in MIRRORS_PACKETS
+        key = (name, strategy, mirrors)
         ctrl = self._controllers.get(key)
         if ctrl is None:
             p = self.plans[name]
-            ctrl = self._controllers[key] = RememberingController(
-                self.abstraction, p.prefix, p.cycle, self.horizon, scenario=self.scenario, strategy=strategy)
+            cls = RememberingController if mirrors else SelfTriggeredController
+            ctrl = self._controllers[key] = cls(self.abstraction, p.prefix, p.cycle, self.horizon,
+                                                scenario=self.scenario, strategy=strategy)
         return ctrl
 
 
@@ -343,7 +347,7 @@ def run_one(ctx: CampaignContext, spec: RunSpec) -> RunFigures:
     sc, ab = ctx.scenario, ctx.abstraction
     p = ctx.plans[spec.name]
     lasso = (p.prefix, p.cycle)
-    ctrl = ctx.controller(spec.name, spec.strategy)
+    ctrl = ctx.controller(spec.name, spec.strategy, spec.disturbance)
     x0 = start_state(ctx.init_region, spec.seed) if ctx.start == "random" else None
     r = simulate(sc, ab, lasso, p.steps, spec.disturbance, spec.seed, ctx.horizon, controller=ctrl, x0=x0)
     chk = verify_run(sc, ab, lasso, p.formula, r.states)
