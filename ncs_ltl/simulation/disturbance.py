@@ -359,7 +359,7 @@ class _Lookahead(_PacketMirror):
     computed step by step exactly as the plant does; the controller's own packet
     at ``c`` for it is computed, and the direction whose packet has the smallest
     ``l*`` wins (then the state nearest its tube's boundary; then the first
-    direction).
+    direction; the first with ``l* = 1``, the least there is, ends the search).
     """
 
     def __init__(self, dist: Disturbance, ctrl: Any) -> None:
@@ -382,4 +382,6 @@ class _Lookahead(_PacketMirror):
             score = (nxt.l_star, -nxt.violation)
             if best is None or score < best[0]:
                 best = (score, picks)
+                if nxt.l_star == 1:  # no packet is shorter: the other directions need not be tried
+                    break
         return best[1]
