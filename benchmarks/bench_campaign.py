@@ -11,13 +11,15 @@ re-derived against W):
 
 1. **engines**: the same campaign of ``--engine-runs`` runs (default 600) in
    one process, on the process pool of 2 workers (the default engine) and on a
-   Dask ``LocalCluster`` of 2 workers (its start included, and given apart):
-   wall time, runs per second, the speed-up over one process, and whether the
-   figures are those of one process, run for run;
+   Dask ``LocalCluster`` of 2 workers (its start included, and given apart),
+   each ``--repeats`` times in turn, the best kept: wall time, runs per second,
+   the speed-up over one process, the processor time of all workers, and
+   whether the figures are those of one process, run for run;
 2. **10,000 runs** on the default engine: wall time and runs per second
    against the issue's target (at most 10 minutes on this machine), the
-   violations summed over every run (must be 0), then the campaign's summary
-   table as ``ncs-ltl campaign`` prints it;
+   processor time of all workers (and over the workers: the wall time on cores
+   of their own), the violations summed over every run (must be 0), then the
+   campaign's summary table as ``ncs-ltl campaign`` prints it;
 3. **hostile models**: from the 10,000 runs, each model's mean transmissions
    per lap (final stay: sends per 100 steps in the stay) against
    ``adversarial``'s; then the issue's case, phi1 on the hop-shortest plan over
@@ -33,6 +35,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -51,35 +54,45 @@ from ncs_ltl.simulation.tables import aligned  # noqa: E402
 TARGET_S = 600.0
 
 
-def engines_table(sc, ab, runs: int) -> str:
-    camp = plan_campaign(sc, ab, list(PAPER_FORMULAS), runs)
-    rows, base, base_rate = [], None, None
-    for label, kwargs in [("in this process", {"workers": 1}), ("process pool (default)", {"workers": 2}),
-                          ("Dask LocalCluster", {"workers": 2, "engine": "dask"})]:
-        extra = ""
-        if kwargs.get("engine") == "dask":
-            from ncs_ltl.parallel_runs import dask_client
+def _timed(camp, kwargs):
+    """``(result, wall)``; a Dask LocalCluster's start counts in the wall time (and is returned apart)."""
+    if kwargs.get("engine") != "dask":
+        res = run_campaign(camp, **kwargs)
+        return res, res.wall_time_s, 0.0
+    from ncs_ltl.parallel_runs import dask_client
 
-            t0 = time.perf_counter()
-            client, cluster = dask_client(None, 2)
-            start = time.perf_counter() - t0
-            try:
-                res = run_campaign(camp, client=client, workers=2)
-            finally:
-                client.close()
-                cluster.close()
-            wall = res.wall_time_s + start
-            extra = f" (cluster start {start:.1f} s)"
-        else:
-            res = run_campaign(camp, **kwargs)
-            wall = res.wall_time_s
-        rate = len(res.runs) / wall
-        if base is None:
-            base, base_rate = res.runs, rate
+    t0 = time.perf_counter()
+    client, cluster = dask_client(None, kwargs["workers"])
+    start = time.perf_counter() - t0
+    try:
+        res = run_campaign(camp, client=client, workers=kwargs["workers"])
+    finally:
+        client.close()
+        cluster.close()
+    return res, res.wall_time_s + start, start
+
+
+def engines_table(sc, ab, runs: int, repeats: int) -> str:
+    """Each engine ``repeats`` times, the engines in turn (the machine's load changes as it goes); the best time."""
+    camp = plan_campaign(sc, ab, list(PAPER_FORMULAS), runs)
+    engines = [("in this process", {"workers": 1}), ("process pool (default)", {"workers": 2}),
+               ("Dask LocalCluster", {"workers": 2, "engine": "dask"})]
+    best: dict[str, tuple] = {}
+    for _ in range(repeats):
+        for label, kwargs in engines:
+            res, wall, start = _timed(camp, kwargs)
+            if label not in best or wall < best[label][1]:
+                best[label] = (res, wall, start)
+    base, base_wall, _ = best["in this process"]
+    rows = []
+    for label, _ in engines:
+        res, wall, start = best[label]
+        extra = f" (cluster start {start:.1f} s)" if start else ""
         rows.append([label + extra, str(res.workers), str(len(res.runs)), str(res.chunks), f"{wall:.1f}",
-                     f"{rate:.2f}", f"{rate / base_rate:.2f}x", "yes" if res.runs == base else "NO",
-                     str(res.violations)])
-    head = ["engine", "workers", "runs", "chunks", "wall [s]", "runs/s", "speed-up", "same figures", "violations"]
+                     f"{len(res.runs) / wall:.2f}", f"{base_wall / wall:.2f}x", f"{res.cpu_time_s:.1f}",
+                     "yes" if res.runs == base.runs else "NO", str(res.violations)])
+    head = ["engine", "workers", "runs", "chunks", f"wall [s], best of {repeats}", "runs/s", "speed-up",
+            "CPU [s]", "same figures", "violations"]
     return aligned(head, rows, left=1)
 
 
@@ -114,6 +127,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=10_000)
     ap.add_argument("--engine-runs", type=int, default=600)
     ap.add_argument("--window-seeds", type=int, default=5)
+    ap.add_argument("--repeats", type=int, default=3, help="runs of each engine in table 1 (the best is kept)")
     ap.add_argument("--no-engines", action="store_true")
     args = ap.parse_args(argv)
 
@@ -124,18 +138,23 @@ def main(argv=None) -> int:
           "bounds)\n")
     if not args.no_engines:
         print(f"1. engines, {args.engine_runs} runs:")
-        print(engines_table(sc, ab, args.engine_runs))
+        print(engines_table(sc, ab, args.engine_runs, args.repeats))
         print()
     camp = plan_campaign(sc, ab, list(PAPER_FORMULAS), args.runs)
     lengths = ", ".join(f"{p.name} {p.steps} steps ({p.laps} whole laps)" if p.laps is not None else
                         f"{p.name} {p.steps} steps ({p.stay_steps} in the stay)" for p in camp.plans.values())
+    load0 = os.getloadavg()[0]
     res = run_campaign(camp, progress=None)
+    load1 = os.getloadavg()[0]
     verdict = "ok" if res.wall_time_s <= TARGET_S and res.violations == 0 else "MISSED"
     print(f"2. {len(res.runs)} runs on the default engine ({res.engine}, {res.workers} workers, {res.chunks} chunks); "
-          f"run lengths {lengths}:")
-    print(aligned(["runs", "wall [s]", "runs/s", "violations", "target"],
-                  [[str(len(res.runs)), f"{res.wall_time_s:.1f}", f"{res.runs_per_s:.2f}", str(res.violations),
-                    f"<= {TARGET_S:.0f} s, 0 violations: {verdict}"]], left=0))
+          f"run lengths {lengths}; load average {load0:.1f} before, {load1:.1f} after:")
+    print(aligned(["runs", "wall [s]", "runs/s", "CPU [s], all workers", "CPU per run [ms]", "CPU / workers [s]",
+                   "violations", "target"],
+                  [[str(len(res.runs)), f"{res.wall_time_s:.1f}", f"{res.runs_per_s:.2f}", f"{res.cpu_time_s:.1f}",
+                    f"{1e3 * res.cpu_time_s / len(res.runs):.1f}", f"{res.cpu_time_s / res.workers:.1f}",
+                    str(res.violations), f"<= {TARGET_S:.0f} s, 0 violations: {verdict}"]], left=0))
+    print("   (CPU / workers: the wall time the same runs need when every worker has a core to itself)")
     rows = summarize_campaign(camp, res.runs)
     print()
     print(format_campaign_table(rows))

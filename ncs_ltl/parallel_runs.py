@@ -63,8 +63,10 @@ def dask_client(scheduler: str | None, workers: int) -> tuple[Any, Any]:
     cluster = None
     try:
         if scheduler is None:
+            # The scheduler serves HTTP even without a dashboard; on port 0 it never collides with another
+            # cluster's (whose 8787 would earn a warning on stderr).
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR)
             return Client(cluster, set_as_default=False), cluster
         return Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False), None
     except (OSError, TimeoutError, ValueError) as exc:

@@ -179,10 +179,12 @@ def run(args: argparse.Namespace) -> int:
           f"(must be 0)")
     print(format_campaign_table(rows))
     print(f"{len(result.runs)} runs in {result.wall_time_s:.1f} s: {result.runs_per_s:.2f} runs/s on {where} "
-          f"({result.workers} workers, {result.chunks} chunks); violations: {result.violations}")
+          f"({result.workers} workers, {result.chunks} chunks, {result.cpu_time_s:.1f} s of processor time); "
+          f"violations: {result.violations}")
     if args.json:
         doc = {"scenario": scenario.name, "engine": result.engine, "workers": result.workers,
                "chunks": result.chunks, "wall_time_s": result.wall_time_s, "runs_per_s": result.runs_per_s,
+               "cpu_time_s": result.cpu_time_s,
                "violations": result.violations,
                "plans": {n: {**p.__dict__} for n, p in campaign.plans.items()},
                "rows": [r.to_dict() for r in rows], "runs": [f.to_dict() for f in result.runs]}

@@ -1,8 +1,8 @@
 """The closed loop and everything measured on it, one module each.
 
 - :mod:`.disturbance`: ``w_k`` models (zero, uniform in W, random vertex of W,
-  adversarial), seeded by ``(seed, k)`` so that offline and networked runs see
-  the same disturbances;
+  and the hostile adversarial, blocking, slack, lookahead), seeded by ``(seed, k)``
+  so that offline and networked runs see the same disturbances;
 - :mod:`.plant`: the plant of eq. sys;
 - :mod:`.loop`: :func:`simulate`, Algorithm 1 (or the periodic baseline) in closed loop;
 - :mod:`.checks`: :func:`verify_run`, the independent check of a run from the
@@ -11,7 +11,9 @@
 - :mod:`.metrics`: figures of a run shared by the offline tables and the bag
   report (per-task figures of IMPLEMENTATION-NOTES section 10, the lower
   bound of section 7);
-- :mod:`.tables`: the per-task table and the paper's transmission table.
+- :mod:`.tables`: the per-task table and the paper's transmission table;
+- :mod:`.campaign`: many runs (seeds x formulas x disturbance models) on every
+  core or on Dask, each checked, summarised (``ncs-ltl campaign``).
 """
 
 from .checks import (

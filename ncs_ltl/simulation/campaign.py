@@ -246,6 +246,9 @@ class RunFigures:
         Steps whose re-derived disturbance ``x_{k+1} - A x_k - B u_k`` is not in W.
     max_tube_violation : float
     loop_time_s : float
+        Wall time of the closed loop.
+    cpu_time_s : float
+        Processor time of the whole run in its worker (simulation, checks, figures).
     """
 
     index: int
@@ -265,6 +268,7 @@ class RunFigures:
     w_outside: int
     max_tube_violation: float
     loop_time_s: float = field(default=0.0, compare=False)
+    cpu_time_s: float = field(default=0.0, compare=False)
 
     @property
     def violations(self) -> int:
@@ -344,6 +348,7 @@ def payload_of(campaign: Campaign) -> dict[str, Any]:
 
 def run_one(ctx: CampaignContext, spec: RunSpec) -> RunFigures:
     """Simulate one run, check it independently and keep its figures."""
+    t0 = time.process_time()
     sc, ab = ctx.scenario, ctx.abstraction
     p = ctx.plans[spec.name]
     lasso = (p.prefix, p.cycle)
@@ -359,7 +364,8 @@ def run_one(ctx: CampaignContext, spec: RunSpec) -> RunFigures:
         steps=p.steps, transmissions=r.transmissions, window_transmissions=r.transmissions_until(PAPER_WINDOW),
         task=task, tube_exits=chk.tube_exits, obstacle_hits=chk.obstacle_hits, outer_exits=chk.outer_exits,
         trace_violations=chk.trace_violations, outside_packets=r.outside_packets, w_outside=w_out,
-        max_tube_violation=chk.max_tube_violation, loop_time_s=r.loop_time_s)
+        max_tube_violation=chk.max_tube_violation, loop_time_s=r.loop_time_s,
+        cpu_time_s=time.process_time() - t0)
 
 
 def run_chunk(ctx: CampaignContext, chunk: Sequence[RunSpec]) -> list[RunFigures]:
@@ -385,15 +391,21 @@ class CampaignResult:
     def violations(self) -> int:
         return sum(r.violations for r in self.runs)
 
+    @property
+    def cpu_time_s(self) -> float:
+        """Processor time of all runs, summed over the workers (what the campaign costs on free cores)."""
+        return sum(r.cpu_time_s for r in self.runs)
+
 
 def chunk_runs(runs: Sequence[RunSpec], workers: int, chunk_size: int | None = None) -> list[tuple[RunSpec, ...]]:
     """Consecutive runs in chunks (consecutive runs cycle through the cells, so chunks cost about the same).
 
-    By default about eight chunks per worker, at most 64 runs each: enough to
-    balance the load, few enough that the engine's overhead per task vanishes.
+    By default at least eight chunks per worker and at most 16 runs each (a
+    few seconds of work): small enough to balance the load at the end, large
+    enough that the engine's overhead per task (milliseconds) vanishes.
     """
     if chunk_size is None:
-        chunk_size = max(1, min(64, math.ceil(len(runs) / (8 * max(workers, 1)))))
+        chunk_size = max(1, min(16, math.ceil(len(runs) / (8 * max(workers, 1)))))
     if chunk_size < 1:
         raise ScenarioError(f"--chunk: must be at least 1, got {chunk_size}")
     return [tuple(runs[i:i + chunk_size]) for i in range(0, len(runs), chunk_size)]

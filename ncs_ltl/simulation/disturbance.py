@@ -247,11 +247,13 @@ class _Blocking:
         self.dist = dist
         self.ctrl = ctrl
         self.sets = _blocking_sets(ctrl)
+        sch = ctrl.schedule
+        self.pair_at = [_trigger_pair(sch, kk) for kk in range(sch.table_len)]  # per table step, as a plain list
 
     def __call__(self, k: int, x: FloatArray, u: FloatArray) -> int:
         ctrl = self.ctrl
         xn = ctrl.A @ x + ctrl.B @ u
-        lo, hi, H, b, owner, n_other = self.sets[_trigger_pair(ctrl.schedule, k + 1)]
+        lo, hi, H, b, owner, n_other = self.sets[self.pair_at[ctrl.schedule.index(k + 1)]]
         oH, ob = self.sets[-1]
         gap = ob - oH @ xn  # distance to the outside of the outer set, per facet
         i = int(np.argmin(gap))
