@@ -337,3 +337,21 @@ def test_an_abstraction_of_another_scenario_is_refused(tmp_path, capsys, built):
                "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert rc == 2 and err.startswith("ncs-ltl: error: ") and "\n" not in err
+
+
+def test_a_damaged_abstraction_file_is_refused(abstraction_file, tmp_path, capsys):
+    """The campaign reads its abstraction through the gate: a cut file, a forged tube, one line each."""
+    text = abstraction_file.read_text()
+    cut = tmp_path / "cut.json"
+    cut.write_text(text[: len(text) // 2])
+    doc = json.loads(text)
+    t = next(t for t in doc["transitions"] if t["exists"])
+    t["samples"][0]["eps"][1] *= 3.0  # a tube three times too large: the certificate fails
+    forged = tmp_path / "forged.json"
+    forged.write_text(json.dumps(doc))
+    for path in (cut, forged):
+        rc = main(["campaign", str(REPO / "config" / "paper_example.yaml"), "--runs", "2", "--abstraction",
+                   str(path), "--no-progress", "--json", str(tmp_path / "out.json")])
+        err = capsys.readouterr().err.strip()
+        assert rc == 2 and err.startswith("ncs-ltl: error: ") and "\n" not in err, err
+    assert not (tmp_path / "out.json").exists()
