@@ -3,11 +3,14 @@
 - **Recorders**: ten recorders record one run beside a survivor and are killed
   at ten random moments. Each killed bag must open with a plain MCAP reader
   (``mcap.reader.make_reader(f).iter_messages()``) and hold, on every topic, a
-  prefix of what the survivor recorded, up to the last message it received at
-  most :data:`BOUND_S` before its kill. The killed recorders log on the wall
-  clock (no ``use_sim_time``), so that a bag's log times are its reception
-  times; the stated bound is ``flush_period`` (0.1 s), the rest is allowance for
-  scheduling on a loaded machine.
+  contiguous run of what the survivor recorded (a recorder may match the plant
+  after k = 0), up to the last message it received at
+  most :data:`BOUND_S` before its kill. What a killed bag lacks is judged by
+  publication time (the DDS source timestamps in the survivor's bag): every
+  message published more than ``flush_period`` plus the delivery delay (measured
+  in the killed bag: reception minus source time) plus :data:`BOUND_S` before
+  the kill must be in it. The killed recorders log on the wall clock (no
+  ``use_sim_time``), so that a bag's log times are its reception times.
 - **Controllers**: the controller is killed ten times and restarted with
   ``resume:=true``: the run stays the offline run bit for bit, and the bag holds
   every packet the plant accepted from each instance and every packet the last
@@ -33,8 +36,9 @@ from ncs_ltl.ros.bag import load_run, read_bag  # noqa: E402
 from ncs_ltl.ros.network import NodeGraph, free_domain_id  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, simulate  # noqa: E402
 
-#: The recorder's commit period, and the test's allowance for a loaded machine (seconds).
-FLUSH_PERIOD, BOUND_S = 0.1, 0.5
+#: The recorder's commit period, and the test's allowance for scheduling on a loaded machine (seconds), on top
+#: of the commit period and the delivery delay measured in the killed recorder's own bag.
+FLUSH_PERIOD, BOUND_S = 0.1, 0.4
 
 
 @pytest.fixture()
@@ -93,15 +97,32 @@ def test_recorders_killed_at_10_random_moments_leave_bags_a_plain_reader_reads(g
         got: dict[str, list] = {}
         for topic, m in msgs:
             got.setdefault(topic, []).append(m)
+        # A recorder started beside ten others may match the plant's writers after k = 0 (the plant waits for one
+        # recorder, not for all): what it holds on a topic is a contiguous run of the survivor's messages, from
+        # the first it received; loss is judged from then on (from its first message on any topic, if none).
+        first_heard = min(m.publish_time for _, m in msgs)
+        starts = {}
         for topic in ("/ncs/state", "/ncs/packet", "/ncs/ground_truth"):
-            mine, ref = got.get(topic, []), by_topic[topic]
-            assert [m.data for m in mine] == [m.data for m in ref[:len(mine)]], (i, topic)   # a prefix
-        received = [m.log_time for _, m in msgs if m.log_time > 10**18]  # reception times (wall clock)
-        if received and len(got.get("/ncs/ground_truth", [])) < len(by_topic["/ncs/ground_truth"]):
-            gap = (t_kill - max(received)) / 1e9  # what was lost: at most what it received in this span
-            worst = max(worst, gap)
-            assert gap < BOUND_S, (i, gap)
-    print(f"killed recorders: at most the last {worst:.3f} s before the kill lost")
+            mine, ref = [m.data for m in got.get(topic, [])], [m.data for m in by_topic[topic]]
+            j = ref.index(mine[0]) if mine else len(ref)
+            assert mine == ref[j:j + len(mine)], (i, topic)   # contiguous: nothing missing in between
+            starts[topic] = j
+        # What it lost: the survivor's messages after the prefix that were *published* before the kill (the
+        # survivor's publish times are the DDS source timestamps, on the wall clock). A message published at p
+        # reaches the recorder at p + d and is committed within flush_period of that, so a lost one has
+        # t_kill - p < flush_period + d. The delivery delay d is measured on this recorder's own messages
+        # (reception minus source time): on a loaded machine it is what grows, not the commit period.
+        delay = max([(m.log_time - m.publish_time) / 1e9 for _, m in msgs if m.publish_time > 10**18], default=0.0)
+        for topic in ("/ncs/state", "/ncs/packet", "/ncs/ground_truth"):
+            ref = by_topic[topic]
+            after = starts[topic] + len(got.get(topic, []))
+            lost = [m for m in ref[after:] if first_heard <= m.publish_time < t_kill]
+            assert all(m.publish_time > 10**18 for m in ref), "the survivor's publish times are source timestamps"
+            if lost:
+                gap = (t_kill - min(m.publish_time for m in lost)) / 1e9
+                worst = max(worst, gap)
+                assert gap < FLUSH_PERIOD + delay + BOUND_S, (i, topic, gap, delay, starts, {t: len(v) for t, v in got.items()}, after, len(ref), (t_kill - max(m.log_time for _, m in msgs)) / 1e9, (t_kill - first_heard) / 1e9)
+    print(f"killed recorders: at most what was published in the last {worst:.3f} s before the kill lost")
 
 
 def test_controller_killed_10_times_and_restarted_loses_no_packet(graph, tmp_path, paper_scenario, paper_abstraction,
