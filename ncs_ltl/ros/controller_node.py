@@ -370,6 +370,7 @@ class ControllerNode(NcsNode):
             return
         self._finishing = True
         k = values.get("counters", {}).get("transmissions")
+        self._publish_diagnostics("done")  # before 'done': the recorder closes its bag once it has that
         self.announcer.announce("done", {**self.describe(), "counters": self._counters()})
         self.get_logger().info(f"run {self.run_id} over: {self.counters['packets_sent']} packets sent, "
                                f"{sum(self.counters['rejected'].values())} states rejected, "
