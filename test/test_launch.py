@@ -86,7 +86,11 @@ def test_three_systems_in_three_namespaces_give_their_offline_runs_without_cross
 
     for ns, (formula, seed) in systems.items():
         run = load_run(tmp_path / f"{ns}_bag")
-        assert set(run.bag.topics) == {f"/{ns}/ncs/{t}" for t in ("state", "packet", "ground_truth", "run_info")}
+        from ncs_ltl.ros.viz import TOPICS as VIZ_TOPICS  # issue 11: the viz topics under the namespace too
+
+        assert set(run.bag.topics) == ({f"/{ns}/ncs/{t}" for t in ("state", "packet", "ground_truth", "run_info")}
+                                       | {f"/{ns}/{t}" for t in VIZ_TOPICS if not t.startswith("/")}
+                                       | {"/diagnostics"})  # absolute: where diagnostic_aggregator listens
         sim = simulate(paper_scenario, paper_abstraction, plan(paper_abstraction, PAPER_FORMULAS[formula]), steps,
                        "uniform", seed)
         assert run.comm_steps.tolist() == sim.comm_steps.tolist(), ns          # exactly its offline transmissions

@@ -152,6 +152,8 @@ def test_scene_path_and_transmissions_in_the_bag(run_bag, paper_scenario, paper_
     plant_tube = [s for d in topics[by_rel["/diagnostics"]] for s in d.status if s.name == "ncs_ltl/plant: tube"]
     assert plant_tube and all(s.level == 0 for s in plant_tube)            # every state in its tube
     assert any(kv.key == "states_sent" for kv in plant_tube[-1].values)
+    rec = [s for d in topics[by_rel["/diagnostics"]] for s in d.status if s.name == "ncs_ltl/recorder: run"]
+    assert rec[-1].message == "closed: complete" and rec[-1].level == 0    # its last word, written into the bag
 
 
 def _report(bag: Path, figure: Path, capsys) -> dict:

@@ -180,8 +180,8 @@ class RecorderNode(NcsNode):
                                   info.get("publication_sequence_number"))
         return callback
 
-    def _publish_diagnostics(self, phase: str = "") -> None:
-        """``/diagnostics`` about 1 Hz: the bag's state and what it still misses (WARN), foreign sources (WARN)."""
+    def _publish_diagnostics(self, phase: str = "", final: bool = False) -> None:
+        """``/diagnostics`` about 1 Hz and at the close: the bag's state and what it misses (WARN), foreign sources."""
         from . import viz as V
 
         if self._closed:
@@ -195,7 +195,10 @@ class RecorderNode(NcsNode):
         counters = {"run_id": self.run_id or "", **{f"own {t}": n for t, n in own.items()},
                     "recorded": dict(self.writer.counts), "foreign_messages": n_foreign}
         phase = phase or (f"recording run {self.run_id}" if self.run_id else "waiting for a plant")
-        self.diag_pub.publish(V.diagnostics_bytes(self, counters, phase, self.ros_now_ns(), extra))
+        raw = V.diagnostics_bytes(self, counters, phase, self.ros_now_ns(), extra)
+        self.diag_pub.publish(raw)
+        if final:  # its own last word goes into the bag directly (the bag is closed before DDS brings it back)
+            self.writer.write(self.bag_topics[V.TOPIC_DIAGNOSTICS], raw, self.ros_now_ns())
 
     def _foreign(self, source: str, topic: str) -> None:
         if self._closed:
@@ -405,6 +408,7 @@ class RecorderNode(NcsNode):
         sent[M.TOPIC_GROUND_TRUTH] = int(plant.get("ground_truth_sent", -1))
         sent[M.TOPIC_PACKET] = sum(int(v.get("counters", {}).get("packets_sent", 0))
                                    for k, v in self.done_info.items() if k != "plant") if self.done_info else -1
+        self._publish_diagnostics("closed: complete" if complete else f"failed: {problem}", final=True)
         self.writer.add_metadata("ncs_ltl.recording", {
             "run_id": self.run_id or "", "complete": str(complete).lower(), "problem": problem or "",
             "abstraction": self.attached or "", "controller_instances": str(len(self.paired)),
