@@ -510,6 +510,7 @@ class PlantNode(NcsNode):
         self.events = V.RunEvents(axes, self.period_ns, tracker, tag=self.binding.prefix(),
                                   history=r.history if r is not None else None,
                                   transmissions=r.states_sent if r is not None else 0)
+        self.events.position_bytes(np.zeros(len(axes)), 0)  # before k = 0: the encoder's imports, the step's template
         self.outside_tube = 0
 
     def _tracker(self, prefix: Sequence[str], cycle: Sequence[str], horizon: int, axes: Sequence[int],
