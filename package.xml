@@ -38,6 +38,8 @@
          pip install 'osqp>=1.0,<2' 'ompl>=2.0,<3' 'spottl>=2.13,<2.14' 'highspy>=1.16,<2' 'mcap>=1.2,<2' 'zstandard>=0.21,<1' 'foxglove-sdk>=0.30,<0.31' 'dask>=2024.1,<2027' 'distributed>=2024.1,<2027'
        They are deliberately not listed as exec_depend, so that rosdep resolves this file. -->
 
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
 

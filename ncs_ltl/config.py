@@ -41,7 +41,8 @@ _TOP_KEYS = {"name", "description", "dynamics", "sets", "workspace", "regions", 
 _POLY_KEYS = {"box", "linf", "H", "b", "vertices"}
 _PROP_RE = re.compile(r"^[a-z_][a-z0-9_]*$")
 # Words Spot reads as operators or constants, which cannot name a proposition.
-_RESERVED = {"true", "false", "xor", "and", "or", "not", "implies", "equiv", "u", "r", "w", "m", "x", "f", "g", "e", "a"}
+_RESERVED = {"true", "false", "xor", "and", "or", "not", "implies", "equiv",
+             "u", "r", "w", "m", "x", "f", "g", "e", "a"}
 
 
 @dataclass(frozen=True)
@@ -227,10 +228,10 @@ def scenario_from_dict(raw: Any) -> Scenario:
     for key in ("U", "W", "Z"):
         if key not in sets:
             raise ScenarioError(f"sets.{key}: missing")
-    U = _polytope(sets["U"], f"sets.U", m)
-    W = _polytope(sets["W"], f"sets.W", n)
+    U = _polytope(sets["U"], "sets.U", m)
+    W = _polytope(sets["W"], "sets.W", n)
     z_weights = _tube_shape_spec(sets["Z"], n, m)  # Z: auto / {lqr: ...} is computed once the regions are known
-    Z = _polytope(sets["Z"], f"sets.Z", n) if z_weights is None else U
+    Z = _polytope(sets["Z"], "sets.Z", n) if z_weights is None else U
     for key, P in (("U", U), ("W", W), ("Z", Z)):
         if np.any(P.b <= 1e-12):
             raise ScenarioError(f"sets.{key}: must contain the origin in its interior")

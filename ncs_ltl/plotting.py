@@ -41,7 +41,6 @@ if TYPE_CHECKING:  # matplotlib is imported only when a figure is drawn
     from .simulation import SimResult
 
 
-
 def _polygon(vertices: ArrayLike) -> np.ndarray:
     """The 2-D outline (counter-clockwise) of the projection of a polytope's vertices."""
     V = np.asarray(vertices, dtype=float)

@@ -61,6 +61,7 @@ def _T(topic: str) -> str:
     """The name a topic of :mod:`ncs_ltl.ros.messages` is recorded under by nodes in the root namespace."""
     return topic if topic.startswith("/") else "/" + topic
 
+
 def _write_text(name: str, text: str, encoding: str = "utf-8") -> Callable[[Path], Path]:
     def make(folder: Path) -> Path:
         p = folder / name

@@ -117,7 +117,8 @@ def test_round_trip_is_exact(small_run):
         M.UNBOUND: {M.TOPIC_PACKET: 3},
         "plant cccccccccccccccc (run aaaaaaaaaaaaaaaa)": {M.TOPIC_RUN_INFO: 1},
     }
-    assert len(run.foreign_packets) == 3 and all(p.binding.controller == "bbbbbbbbbbbbbbbb" for p in run.foreign_packets)
+    assert len(run.foreign_packets) == 3
+    assert all(p.binding.controller == "bbbbbbbbbbbbbbbb" for p in run.foreign_packets)
 
 
 def test_rosbag2_layout_and_metadata(small_run):

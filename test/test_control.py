@@ -41,7 +41,7 @@ def toy_raw(z: str = "box", hexagon: bool = False) -> dict:
             "R1": {"proposition": "p1", "box": [[0, 1], [0, 1]]},
             "R2": {"proposition": "p2", "box": [[4, 5], [0, 1]]},
             "R3": {"proposition": "p3", "vertices": HEXAGON} if hexagon else {"proposition": "p3",
-                                                                               "box": [[2, 3], [3, 4]]},
+                                                                              "box": [[2, 3], [3, 4]]},
         },
         "x0": [0.3, 0.6],
         "horizon": 10,
@@ -311,7 +311,7 @@ def test_controller_is_a_pure_function_and_restarts_identically(tmp_path):
     for (k, x), p in zip(queries, first):
         for q in (a.packet(k, x), b.packet(k, x)):
             assert (q.k, q.next_comm_step, q.status, q.sample, q.pair, q.step) == (p.k, p.next_comm_step, p.status,
-                                                                                 p.sample, p.pair, p.step)
+                                                                                   p.sample, p.pair, p.step)
             assert np.array_equal(q.inputs, p.inputs) and np.array_equal(q.predicted, p.predicted)
 
 

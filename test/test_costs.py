@@ -85,7 +85,7 @@ def test_transition_cost_on_hand_made_tubes():
     eps = np.array([0.45, 0.45, 0.45, 0.15, 0.45, 0.45, 0.45, 0.45, 0.45])
     # silence ending at step 3 must have started at 2; from 3, four steps reach 7, then one more to 8
     assert transition_lower_bound([eps], e, 4) == brute_sends([0] + [4 if x > 0.4 else 1 for x in eps[1:]], 4,
-                                                               True) - 1 == 3
+                                                              True) - 1 == 3
     # Remark 2: a second sample that is wide at step 3 lifts the bottleneck (the best sample counts)
     assert transition_lower_bound([eps, np.full(9, 0.45)], e, 4) == 2
     # a region [0, 1]^2 admits the box of half-width 0.1 j while 0.2 j <= 1: silence 5 (H = 10)

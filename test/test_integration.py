@@ -417,7 +417,7 @@ def test_lossy_link_recovers_with_the_same_run(tmp_path, paper_scenario, paper_a
 
 
 def test_optimized_strategy_over_the_network_equals_offline(tmp_path, paper_scenario, paper_abstraction,
-                                                           paper_abstraction_path, phi1_plan, monkeypatch):
+                                                            paper_abstraction_path, phi1_plan, monkeypatch):
     """The controller node with strategy=optimized sends what the offline optimised controller sends."""
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     steps, seed = 800, 3

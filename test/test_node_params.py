@@ -78,8 +78,8 @@ def _bad_values(p, rng: np.random.Generator) -> list[tuple[str, str]]:
         if isinstance(p.default, int):
             out.append(("1.5", "a double for an integer"))
         if p.maximum is not None:
-            out.append((repr(float(p.maximum) * 10 + 1) if isinstance(p.default, float) else str(int(p.maximum) * 10 + 1),
-                        "above the range"))
+            above = float(p.maximum) * 10 + 1
+            out.append((repr(above) if isinstance(p.default, float) else str(int(above)), "above the range"))
         if p.minimum is not None:
             out.append(("-1e300" if isinstance(p.default, float) else str(int(p.minimum) - 1 - int(rng.integers(0, 9))),
                         "below the range"))
@@ -115,7 +115,7 @@ def generate_cases(tmp: Path, abstraction: Path, seed: int = SEED) -> list[dict]
         for p in rng.choice(free, size=min(len(free), 5), replace=False):
             values = _bad_values(p, rng)
             for text, why in [values[i] for i in sorted(rng.choice(len(values), size=min(2, len(values)),
-                                                                    replace=False))]:
+                                                                   replace=False))]:
                 add(node, ["-p", f"{p.name}:={text}"], p.name, f"{p.name} {why}")
         for _ in range(2):
             name = _typo(str(rng.choice([p.name for p in params])), rng)

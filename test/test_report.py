@@ -41,7 +41,7 @@ def _packet(k, U, ctl=CTL):
 def _info(node, event, values, inst):
     return {"header": _hdr(0), "status": [{"level": 0, "name": f"ncs_ltl/{node}", "message": event,
                                            "hardware_id": inst, "values": [
-        {"key": k, "value": json.dumps(v)} for k, v in values.items()]}]}
+                                               {"key": k, "value": json.dumps(v)} for k, v in values.items()]}]}
 
 
 @pytest.fixture(scope="module")

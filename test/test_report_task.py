@@ -15,7 +15,7 @@ pytest.importorskip("rclpy")
 
 
 def test_report_of_a_bag_gives_the_offline_per_task_figures(tmp_path, paper_scenario, paper_abstraction,
-                                                             paper_abstraction_path, capsys):
+                                                            paper_abstraction_path, capsys):
     from ncs_ltl import cli
     from ncs_ltl.commands.report import make_report
     from ncs_ltl.control import SelfTriggeredController
@@ -104,6 +104,7 @@ def test_controller_cost_parameter_chooses_the_plan(ros_context, paper_abstracti
     finally:
         node.destroy_node()
     for bad in ("fuel", ""):
-        with pytest.raises(NodeParameterError, match="parameter 'cost': .* not one of transmissions, steps, hops") as info:
+        with pytest.raises(NodeParameterError,
+                           match="parameter 'cost': .* not one of transmissions, steps, hops") as info:
             ControllerNode(context=ros_context, parameter_overrides=[ab, Parameter("cost", value=bad)])
         assert "\n" not in str(info.value)

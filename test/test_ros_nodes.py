@@ -224,7 +224,7 @@ def test_controller_node_answers_its_plant_like_the_core_controller(ctx, paper_s
     plant_info = {"run_id": RUN, "scenario_digest": paper_scenario.digest, "abstraction_sha256": ab_sha,
                   "period_ns": P_NS, "wait_for_recorder": False}
     probe.announce("plant", "waiting", {"run_id": "aaaaaaaaaaaaaaaa", **{**plant_info, "run_id": "aaaaaaaaaaaaaaaa",
-                                                                        "abstraction_sha256": "0" * 64}}, "1" * 16)
+                                                                         "abstraction_sha256": "0" * 64}}, "1" * 16)
     probe.announce("plant", "waiting", plant_info, PLANT)
     spin_until(executor, lambda: probe.heard("controller", "ready", run_id=RUN, packet_subscribers=1)
                and pub.get_subscription_count() >= 1)

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 import yaml
 
-from ncs_ltl.abstraction.build import build_abstraction, check_tube_shape
+from ncs_ltl.abstraction.build import check_tube_shape
 from ncs_ltl.abstraction.shapes import keepability, lqr_shape
-from ncs_ltl.config import load_scenario, scenario_from_dict
+from ncs_ltl.config import scenario_from_dict
 from ncs_ltl.control.schedule import ParallelotopeShape, _parallelotope
 from ncs_ltl.errors import ScenarioError
 from ncs_ltl.geometry import Polytope, gauge_matrix

@@ -63,7 +63,7 @@ def test_sweep_prints_the_front_and_plots_it(paper_example_path, tmp_path, capsy
     assert "transmissions per lap against steps per lap" in out and "steps/lap" in out
     points = json.loads(js.read_text())
     assert [(p["speed"], p["strategy"]) for p in points] == [(1.5, "interpolation"), (1.5, "optimized"),
-                                                              (3.0, "interpolation"), (3.0, "optimized")]
+                                                             (3.0, "interpolation"), (3.0, "optimized")]
     for p in points:
         assert p["guarantees_hold"] and p["kind"] == "laps" and p["laps"] >= 1 and p["error"] is None
         assert p["lower_bound"] <= p["y"] and p["x"] > 0

@@ -69,7 +69,7 @@ def test_plan_from_a_region_refuses_what_cannot_start_there(paper_abstraction):
 
 # ---------------------------------------------------------------- the three-segment run
 def test_three_segments_switch_at_safe_points_and_keep_every_guarantee(paper_scenario, paper_abstraction,
-                                                                        switched_runs):
+                                                                       switched_runs):
     sc, ab = paper_scenario, paper_abstraction
     for (dist, seed), r in switched_runs.items():
         assert [rec.accepted for rec in r.switches] == [True, True]

@@ -294,7 +294,7 @@ def test_bag_markers_hold_the_abstraction_exactly_read_by_rosbags(offline_bag, p
 
 
 def test_our_reader_agrees_and_the_figure_is_drawn_from_the_markers(offline_bag, paper_scenario, paper_abstraction,
-                                                                      tmp_path):
+                                                                    tmp_path):
     from ncs_ltl.control import SelfTriggeredController
     from ncs_ltl.plotting import draw_run_figure
     from ncs_ltl.ros.bag import read_bag

@@ -75,7 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _list(text: str, what: str) -> list[str]:
     items = [t.strip() for t in text.split(",") if t.strip()]
     if not items:
-        raise ScenarioError(f"--{what}: give at least one, e.g. --{what} {'uniform' if what == 'disturbance' else 'interpolation'}")
+        example = "uniform" if what == "disturbance" else "interpolation"
+        raise ScenarioError(f"--{what}: give at least one, e.g. --{what} {example}")
     return items
 
 
@@ -171,8 +172,9 @@ def run(args: argparse.Namespace) -> int:
 
     rows = summarize_campaign(campaign, result.runs)
     lengths = "; ".join(
-        f"{p.name} {p.steps} steps (" + (f"{p.laps} whole laps" if p.laps is not None else f"{p.stay_steps} in the stay")
-        + ")" for p in campaign.plans.values())
+        f"{p.name} {p.steps} steps ("
+        + (f"{p.laps} whole laps" if p.laps is not None else f"{p.stay_steps} in the stay") + ")"
+        for p in campaign.plans.values())
     where = args.scheduler or ("a Dask LocalCluster" if result.engine == "dask" else "a process pool")
     print(f"{scenario.name}: {len(result.runs)} runs, H = {campaign.horizon}, start {args.start}, seeds from "
           f"{args.seed}; run lengths: {lengths}; figures as min/median/max/p99; counters summed over the runs "
@@ -196,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         title = f"{scenario.name}: {len(result.runs)} runs, {', '.join(campaign.disturbances)}"
         try:
             out = _write_atomically(args.plot, lambda tmp: histogram_figure(histogram_panels(campaign, result.runs),
-                                                                          tmp, title=title))
+                                                                            tmp, title=title))
         except OSError as exc:
             raise NcsLtlError(f"{args.plot}: cannot write the figure ({exc})") from None
         print(f"figure: {out}")

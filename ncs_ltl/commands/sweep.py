@@ -154,7 +154,8 @@ def format_front(points: Sequence[FrontPoint]) -> str:
             continue
         trip = "-" if p.y_spread is None else "/".join(map(str, p.y_spread))
         figs = ([num(p.x, ".0f"), trip, num(p.stay_rate), num(p.stay_limit_rate)] if stay else
-                [str(p.laps), num(p.x, ".0f"), trip, num(p.y), num(p.lower_bound), num(p.steps_per_transmission, ".2f")])
+                [str(p.laps), num(p.x, ".0f"), trip, num(p.y), num(p.lower_bound),
+                 num(p.steps_per_transmission, ".2f")])
         body.append([speed, p.strategy, p.plan or "-"] + figs
                     + ["yes" if p.on_front else "", "ok" if p.guarantees_hold else "VIOLATED"])
     return aligned(head, body)

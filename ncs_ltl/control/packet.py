@@ -60,4 +60,3 @@ class Packet:
     def l_star(self) -> int:
         """Steps until the next transmission (``>= 1``)."""
         return self.next_comm_step - self.k
-

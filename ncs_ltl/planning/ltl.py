@@ -231,7 +231,8 @@ def translate(formula: str, propositions: Sequence[str]) -> LetterAutomaton:
     aut = _check_formula_parsed(formula.strip(), f, props)
     if not aut.acc().is_generalized_buchi() and not aut.acc().is_t():
         # 'GeneralizedBuchi' always yields Inf(0)&...&Inf(k-1) or t; guard the assumption.
-        raise PlanningError(f"formula {formula.strip()!r}: Spot returned acceptance {aut.get_acceptance()}, not generalized Büchi")
+        raise PlanningError(f"formula {formula.strip()!r}: Spot returned acceptance {aut.get_acceptance()}, "
+                            "not generalized Büchi")
     bdict = aut.get_dict()
     # Letters restricted to the automaton's propositions: a proposition the
     # formula does not mention reads as 'all of the formula's propositions false'.
@@ -309,4 +310,3 @@ def accepts(formula: str, prefix: Sequence[str], cycle: Sequence[str], propositi
     if yes == bool(neg.intersects(word)):
         raise PlanningError(f"Spot disagrees with itself on formula {formula!r} and word {text!r}")
     return yes
-

@@ -153,7 +153,8 @@ def _tube_sequence(scenario: Scenario, abstraction: Abstraction, prefix: Sequenc
 
     ``X*_0`` is the first pair's ``X_0``; each pair then contributes its
     ``X_1 .. X_L`` (so ``X_L`` is the tube at the junction); a stay ``(R, R)``
-    contributes its stay set once (``R``, or the inner set ``center + eps Z`` of its self-loop). Each entry lists one ``(H, b)`` per start sample.
+    contributes its stay set once (``R``, or the inner set ``center + eps Z``
+    of its self-loop). Each entry lists one ``(H, b)`` per start sample.
     """
     Hz = gauge_matrix(scenario.Z)
     word = list(prefix) + list(cycle)
@@ -480,7 +481,7 @@ def verify_switched_run(scenario: Scenario, abstraction: Abstraction, segments: 
     for i in range(1, len(segs)):
         # Equal steps: a plan replaced before it answered (a request decided at its first step, e.g. k = 0).
         if segs[i][0] < segs[i - 1][0] or (segs[i][0] == segs[i - 1][0] and i + 1 < len(segs)
-                                            and segs[i + 1][0] == segs[i][0]):
+                                           and segs[i + 1][0] == segs[i][0]):
             raise ControlError(f"segment {i}: starts at step {segs[i][0]}, not after segment {i - 1} "
                                f"({segs[i - 1][0]})")
     if segs[-1][0] >= N:

@@ -216,7 +216,7 @@ def _blocking_sets(ctrl: Any) -> list:
         hit = []
         for p in sch.pairs:
             sets = [o.polytope for o in sc.obstacles] + [r.polytope for r in sc.regions
-                                                          if r.name not in (p.source, p.target)]
+                                                         if r.name not in (p.source, p.target)]
             boxes = [P.box for P in sets if P.box is not None]
             other = [P for P in sets if P.box is None]
             lo = np.array([bx[0] for bx in boxes]).reshape(-1, sc.n)

@@ -239,4 +239,3 @@ def _check_requests(switches: Sequence[tuple]) -> list[tuple[int, Any, Any]]:
             raise ControlError(f"switch: the step must be a non-negative integer, got {step!r}")
         out.append((int(step), item[1], item[2] if len(item) == 3 else None))
     return sorted(out, key=lambda r: r[0])
-

@@ -38,7 +38,6 @@ def max_silent_steps(controller: SelfTriggeredController) -> np.ndarray:
     per-transition costs (:mod:`ncs_ltl.abstraction.costs`).
     """
     sch = controller.schedule
-    H = sch.horizon
     e: np.ndarray | None = None
     region_fit: dict[int, int] = {}
     out = np.zeros(sch.table_len, dtype=int)

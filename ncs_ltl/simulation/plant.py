@@ -54,4 +54,3 @@ class Plant:
         self.last_w = w
         self.k += 1
         return self.x
-

@@ -284,7 +284,10 @@ def describe_task(task: TaskSummary | None, stay_region: str = "") -> str:
 
 
 def format_window_table(rows: Sequence[TableRow]) -> str:
-    """The paper's table: transmissions over the window ``k in [0, window]`` (counts over seeds as ``min/median/max``)."""
+    """The paper's table: transmissions over the window ``k in [0, window]``.
+
+    Counts over seeds are given as ``min/median/max``.
+    """
     if not rows:
         return "(no runs)"
     r0 = rows[0]

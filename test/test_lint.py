@@ -1,0 +1,44 @@
+"""The linters a ROS 2 package runs under ``colcon test``: ament_flake8 and ament_pep257.
+
+Both run through their ament front ends, as ``ament_python`` packages do, on the
+package, the launch file, the benchmarks, the tests and ``setup.py``:
+
+- **flake8** with the project's ``[flake8]`` section of ``setup.cfg``: ament's
+  own ignore list, a line length of 120, and ``l`` allowed as a name (the
+  paper's ``l*``);
+- **pep257** with the NumPy convention (the docstrings are numpydoc), missing
+  docstrings left to review as ament does (D100-D107), and descriptive
+  summaries allowed (D401: "The plan of least cost ...").
+
+ament_copyright is not among the ament linters published as wheels (only
+ament_flake8 and ament_pep257 are), so the copyright check is not run here; the
+licence is in ``LICENSE`` and ``package.xml``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PATHS = [str(ROOT / p) for p in ("ncs_ltl", "launch", "benchmarks", "test", "setup.py")]
+PEP257_IGNORE = ["D100", "D101", "D102", "D103", "D104", "D105", "D106", "D107", "D401"]
+
+
+@pytest.mark.linter
+def test_flake8():
+    from ament_flake8.main import main_with_errors
+
+    rc, errors = main_with_errors(argv=["--config", str(ROOT / "setup.cfg"), *PATHS])
+    assert rc == 0, f"flake8: {len(errors)} findings\n" + "\n".join(errors)
+
+
+@pytest.mark.linter
+def test_pep257(capsys):
+    from ament_pep257.main import main
+
+    rc = main(argv=["--convention", "numpy", "--add-ignore", *PEP257_IGNORE, "--", *PATHS])
+    out = capsys.readouterr().out
+    findings = [line for line in out.splitlines() if ": D" in line]
+    assert rc == 0, f"pep257: {len(findings)} findings\n" + "\n".join(findings)
