@@ -1,5 +1,7 @@
-"""Benchmark of the campaign (issue 9 item 6): runs per second on each engine, a campaign of 10,000 runs, and
-what the hostile disturbance models cost against ``adversarial``.
+"""Benchmark of the campaign (issue 9 item 6): the engines, a campaign of 10,000 runs, the hostile models.
+
+Measures runs per second on each engine, a campaign of 10,000 runs, and what the hostile disturbance models
+cost against ``adversarial``.
 
 Prints three tables, all on the example (``config/paper_example.yaml``, its
 abstraction built once; plans by the default cost), the default campaign

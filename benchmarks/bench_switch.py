@@ -154,9 +154,12 @@ def measure(system: str, sc, ab, names: dict[str, str], seq: tuple[str, ...], ru
 
 
 def packet_times(sc, ab, repeat: int = 5) -> list[list[str]]:
-    """Controller time per packet: the plain controller and the switching one (no request) on the states of an
-    800-step phi1 run; the switching one with a switch pending (safe-point test and cut scan) on the packets
-    between acceptance and switch of runs with a phi3 request at k = 50, 250, 450, 650."""
+    """Controller time per packet: the plain and the switching controller, with and without a switch pending.
+
+    The plain controller and the switching one (no request) on the states of an 800-step phi1 run; the
+    switching one with a switch pending (safe-point test and cut scan) on the packets between acceptance and
+    switch of runs with a phi3 request at k = 50, 250, 450, 650.
+    """
     from dataclasses import replace
 
     pl = plan(ab, PAPER_FORMULAS["phi1"])

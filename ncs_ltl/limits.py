@@ -64,8 +64,11 @@ def require_count(what: str, value: int, maximum: int) -> None:
 
 
 def simulation_bytes(steps: int, n: int, m: int, runs: int = 1) -> float:
-    """Memory of ``runs`` closed-loop runs of ``steps`` steps: x (steps+1, n), u (steps, m), w (steps, n),
-    and per step about 100 bytes of Python lists (communication steps, l*, statuses, timings)."""
+    """Memory of ``runs`` closed-loop runs of ``steps`` steps.
+
+    x (steps+1, n), u (steps, m), w (steps, n), and per step about 100 bytes of Python lists (communication
+    steps, l*, statuses, timings).
+    """
     return float(runs) * (steps + 1) * (8.0 * (2 * n + m) + 100.0)
 
 

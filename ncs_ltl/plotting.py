@@ -201,8 +201,11 @@ def run_figure_data(scenario: Scenario, abstraction: "Abstraction", result: "Sim
 
 def _switched_series(scenario: Scenario, abstraction: "Abstraction", result: "SimResult", segments: list,
                      X: np.ndarray, ks: np.ndarray, l_star: np.ndarray | None):
-    """The series of a switched run: margins on each segment's own tubes (its plan's step ``k - step``), and
-    the lower bound as the sum of the segments' bounds (each segment starts with a transmission)."""
+    """The series of a switched run, each segment judged on its own plan.
+
+    Margins on each segment's own tubes (its plan's step ``k - step``), and the lower bound as the sum of the
+    segments' bounds (each segment starts with a transmission).
+    """
     from .control import SelfTriggeredController
     from .scene import RunSeries, run_series
 
@@ -238,11 +241,14 @@ def _xy(P: np.ndarray) -> np.ndarray:
 
 
 def draw_run_figure(data: RunFigureData, path: str | Path, *, first_steps: int = 40, dpi: int = 130) -> Path:
-    """Draw a run: (a) free space; (b) the plan's tubes; (c) the trajectory for ``k in [0, first_steps]``
-    with its transmissions; (d) the whole run; then, under them, (e) ``l*`` over time with the
-    transmissions, (f) the margin of ``x_k`` to the boundary of its tube ``X*_k`` (negative: outside),
-    (g) the transmissions over ``[0, k]`` against the lower bound of every horizon-``H`` scheme on
-    these tubes and against periodic sending."""
+    """Draw a run: four panels of the space, the tubes and the trajectory, then three over time.
+
+    (a) free space; (b) the plan's tubes; (c) the trajectory for ``k in [0, first_steps]`` with its
+    transmissions; (d) the whole run; then, under them, (e) ``l*`` over time with the transmissions,
+    (f) the margin of ``x_k`` to the boundary of its tube ``X*_k`` (negative: outside), (g) the
+    transmissions over ``[0, k]`` against the lower bound of every horizon-``H`` scheme on these tubes and
+    against periodic sending.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

@@ -179,7 +179,7 @@ def _writer_until_killed(path: Path, report_fd: int, seed: int) -> None:
 
 
 def test_a_writer_killed_at_10_random_moments_leaves_a_bag_a_plain_mcap_reader_reads(tmp_path):
-    """kill -9 at random moments: ``mcap.reader.make_reader(f).iter_messages()`` reads every committed message."""
+    """Kill -9 at random moments: ``mcap.reader.make_reader(f).iter_messages()`` reads every committed message."""
     from mcap.reader import make_reader
 
     rng = np.random.default_rng(11)

@@ -219,8 +219,11 @@ def test_vertex_weights_are_convex_and_reproduce_the_state(name):
 
 # ---------------------------------------------------------------- packets
 def _rollout_in_tubes(sc, ab, plan, x, pk, n_sequences=40, seed=0):
-    """Apply the packet's inputs open loop under disturbance sequences of W's vertices (all of them for short
-    packets, random ones otherwise); every state must stay in its tube (taken straight from the abstraction)."""
+    """Apply the packet's inputs open loop under sequences of W's vertices: every state must stay in its tube.
+
+    All the disturbance sequences for short packets, random ones otherwise; the tubes are taken straight from
+    the abstraction.
+    """
     tubes = _tube_sequence(sc, ab, plan[0], plan[1], pk.next_comm_step + 1)
     V = sc.W.vertices
     l = pk.l_star
@@ -272,8 +275,10 @@ def test_packets_keep_the_state_in_its_tubes(toy, plan_name):
 
 
 def test_l_star_is_the_largest_safe_silence():
-    """eq. nextcom: a longer horizon only extends the packet, and one step beyond l* the reach set
-    (support sums computed here) would leave the tube."""
+    """eq. nextcom: a longer horizon only extends the packet, and one step beyond l* the reach set leaves the tube.
+
+    The reach set is checked by support sums computed here.
+    """
     sc, ab = toy_abstraction()
     plan = PLANS["cycle"]
     ctrl = SelfTriggeredController(ab, *plan, 10, scenario=sc)

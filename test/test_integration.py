@@ -323,8 +323,10 @@ def test_recorder_killed_mid_run_leaves_a_readable_bag(graph, tmp_path, paper_sc
 
 
 def test_ctrl_c_stops_the_nodes_cleanly(graph, tmp_path, paper_abstraction_path):
-    """SIGINT before the run is over: every node exits with 0 (as ``ros2 run`` expects) and no traceback;
-    the bag is finished."""
+    """SIGINT before the run is over: every node exits with 0 and no traceback; the bag is finished.
+
+    Exit status 0 is what ``ros2 run`` expects.
+    """
     bag = tmp_path / "interrupted"
     graph.start("recorder", "recorder", bag=bag)
     graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1")
@@ -368,7 +370,7 @@ def _check_equals_offline(run, sim, scenario, abstraction, plan_):
 
 def test_controller_killed_and_restarted_mid_run(graph, tmp_path, paper_scenario, paper_abstraction,
                                                  paper_abstraction_path, phi1_plan):
-    """kill -9 of the controller, a new one started with resume: the plant's resend is answered, nothing changes."""
+    """Kill -9 of the controller, a new one started with resume: the plant's resend is answered, nothing changes."""
     steps, seed = 400, 4
     bag = tmp_path / "restart_bag"
     graph.start("recorder", "recorder", bag=bag, flush_period=0.1)

@@ -549,8 +549,11 @@ def test_cli_on_the_built_example_abstraction(paper_abstraction_path, capsys, fo
 
 
 def test_plans_from_a_start_region_against_brute_force():
-    """plan(..., start=s) is the least plan of the same system started in s (issue 12: re-planning while the
-    robot runs), in symbols and in weights, against the enumeration of every lasso from s."""
+    """plan(..., start=s) is the least plan of the same system started in s, against every lasso from s.
+
+    Issue 12: re-planning while the robot runs. Checked in symbols and in weights, against the enumeration of
+    every lasso from s.
+    """
     from ncs_ltl.planning import from_start
 
     props = ["p1", "p2", "p3"]

@@ -345,8 +345,11 @@ def test_plant_node_applies_only_its_controllers_valid_packets(ctx, paper_scenar
 
 def test_plant_and_controller_nodes_match_simulate_with_the_adversary(ctx, paper_scenario, paper_abstraction,
                                                                       paper_abstraction_path):
-    """The adversarial disturbance needs the controller's tube schedule: the plant builds it from the plan
-    the controller announces, so the networked run still equals the offline one (phi3, H = 6 here)."""
+    """With the adversarial disturbance, the networked run still equals the offline one (phi3, H = 6 here).
+
+    The adversarial disturbance needs the controller's tube schedule: the plant builds it from the plan the
+    controller announces.
+    """
     from ncs_ltl.ros.controller_node import ControllerNode
     from ncs_ltl.ros.plant_node import PlantNode
 

@@ -151,9 +151,12 @@ def test_maze_route_through_one_unit_gaps(tmp_path):
 
 
 def _clear_and_holdable(raw: dict, margin: float = 0.3, hold: float = 3.0) -> list[tuple[str, str]]:
-    """Pairs whose straight centre-to-centre segment keeps ``margin`` (inf-norm) from every obstacle, every
-    other region and the outer boundary, and whose centres the nominal's input share can hold
-    (``|Ac c|_inf <= hold``, half of the bound 6). Plain numpy, from the scenario file alone."""
+    """Pairs of regions with a clear straight segment between their centres, centres the nominal can hold.
+
+    The centre-to-centre segment keeps ``margin`` (inf-norm) from every obstacle, every other region and the
+    outer boundary, and the nominal's input share can hold both centres (``|Ac c|_inf <= hold``, half of the
+    bound 6). Plain numpy, from the scenario file alone.
+    """
     Ac = np.array(raw["dynamics"]["continuous"]["A"], dtype=float)
 
     def box(spec):

@@ -258,8 +258,10 @@ def test_a_flood_leaves_at_most_one_pending_switch_the_last_accepted(paper_scena
 
 
 def test_a_flood_over_many_steps_in_the_offline_loop(paper_scenario, paper_abstraction, phi1_plan):
-    """100 requests, one per step from 400 on: every switch is safe and each one that took over was the last
-    accepted when it did."""
+    """100 requests, one per step from 400 on: every switch is safe.
+
+    Each request that took over was the last accepted one when it did.
+    """
     sc, ab = paper_scenario, paper_abstraction
     pool = [PHI2, PHI3, "G F p9", PHI1]
     flood = [(400 + i, pool[i % len(pool)]) for i in range(100)]

@@ -117,8 +117,11 @@ PLAN_CACHE_SIZE = 64
 
 
 def request_status(records: Sequence[SwitchRecord]) -> tuple[str, ...]:
-    """Per record: ``"refused"``, ``"switched"`` (its plan took over), ``"pending"`` (the last accepted, waiting
-    for its switch) or ``"superseded"`` (accepted, then replaced by a later accepted request)."""
+    """Per record, its status: ``"refused"``, ``"switched"``, ``"pending"`` or ``"superseded"``.
+
+    ``"switched"``: its plan took over; ``"pending"``: the last accepted, waiting for its switch;
+    ``"superseded"``: accepted, then replaced by a later accepted request.
+    """
     last = max((i for i, r in enumerate(records) if r.accepted), default=-1)
     return tuple("refused" if not r.accepted else "switched" if r.took_over is not None
                  else "pending" if i == last else "superseded" for i, r in enumerate(records))
@@ -187,8 +190,11 @@ class SwitchRecord:
         return _word(self.prefix, self.cycle) if self.accepted else ""
 
     def as_request(self) -> tuple:
-        """What an offline run is given to decide this request the same way: ``(step, formula)``, or
-        ``(step, formula, (prefix, cycle))`` for a given plan (:func:`ncs_ltl.simulation.simulate`'s ``switches``)."""
+        """What an offline run is given to decide this request the same way.
+
+        ``(step, formula)``, or ``(step, formula, (prefix, cycle))`` for a given plan
+        (:func:`ncs_ltl.simulation.simulate`'s ``switches``).
+        """
         if self.cost == "given":
             return (self.step, self.formula, (self.prefix, self.cycle))
         return (self.step, self.formula)
@@ -673,8 +679,11 @@ class SwitchingController:
         return out
 
     def _safe(self, seg: int, pend: SwitchRecord, k: int, x: FloatArray) -> bool:
-        """Whether ``k`` is a safe point for the pending plan from ``h``: step 0 of a pair from ``h`` in the current
-        plan, with ``x`` in ``R_h`` and in the new plan's first trigger tube ``X'*_0``."""
+        """Whether ``k`` is a safe point for the pending plan from ``h``.
+
+        A safe point is step 0 of a pair from ``h`` in the current plan, with ``x`` in ``R_h`` and in the new
+        plan's first trigger tube ``X'*_0``.
+        """
         active = self._active[seg]
         if not active.arrivals(pend.start)[active.ctrl.schedule.index(k - active.segment.step)]:
             return False

@@ -133,8 +133,11 @@ def _check_propositions(props: Sequence[str]) -> tuple[str, ...]:
 
 
 def _translate_tgba(f: "spot.formula") -> "spot.twa_graph":
-    """The planning automaton. Spot's 'medium' effort: on random formulas its automata are
-    within about 1% of 'high' in states, at a fraction of the time (re-planning online)."""
+    """The planning automaton.
+
+    Spot's 'medium' effort: on random formulas its automata are within about 1% of 'high' in states, at a
+    fraction of the time (re-planning online).
+    """
     return spot.translate(f, "GeneralizedBuchi", "small", "medium")
 
 

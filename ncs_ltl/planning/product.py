@@ -430,8 +430,11 @@ def _search(ts: TransitionSystem, aut: LetterAutomaton,
                for k in range(aut.num_sets)]
 
     def detours(v0: int) -> list[list[float]]:
-        """Per acceptance set k and region s: the least cost of going from s through a region with a letter of
-        set k (entered after s) and back to v0. A lap that has not met set k yet must still make such a detour."""
+        """Per acceptance set k and region s: the least cost of a detour from s through set k and back to v0.
+
+        The detour goes from s through a region with a letter of set k (entered after s) and back to v0. A lap
+        that has not met set k yet must still make such a detour.
+        """
         back = np.asarray(backs[v0])
         return [(d1[:, h] + back[h]).min(axis=1).tolist() if h.size else [INF] * n for h in holders]
 

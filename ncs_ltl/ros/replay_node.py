@@ -60,8 +60,11 @@ def _type_class(type_name: str) -> type:
 
 
 def _qos(topic: str, role: str | None, recorded: list, count: int) -> QoSProfile:
-    """The topic's QoS, with a history deep enough for every message of the bag (a writer's depth
-    does not affect matching, and a fast replay must not overwrite messages not yet acknowledged)."""
+    """The topic's QoS, with a history deep enough for every message of the bag.
+
+    A writer's depth does not affect matching, and a fast replay must not overwrite messages not yet
+    acknowledged.
+    """
     if role is not None:
         return M.writer_qos(role, max(M.TOPICS[role].depth, count))
     q = recorded[0] if recorded and isinstance(recorded[0], dict) else {}

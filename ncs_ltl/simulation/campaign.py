@@ -327,8 +327,10 @@ class CampaignContext:
         self._controllers: dict[tuple[str, str, bool], SelfTriggeredController] = {}
 
     def controller(self, name: str, strategy: str, disturbance: str) -> SelfTriggeredController:
-        """The controller of a formula and strategy, built once (one that remembers its packets for the models
-        that mirror them)."""
+        """The controller of a formula and strategy, built once.
+
+        For the models that mirror the packets, it is one that remembers its packets.
+        """
         mirrors = disturbance in MIRRORS_PACKETS
         key = (name, strategy, mirrors)
         ctrl = self._controllers.get(key)
@@ -594,8 +596,11 @@ def format_campaign_table(rows: Sequence[CampaignRow]) -> str:
 
 
 def histogram_panels(campaign: Campaign, runs: Sequence[RunFigures]) -> list[tuple[str, str, dict[str, list[float]]]]:
-    """The histogram's panels: per formula and strategy, transmissions per lap of every whole lap (a final stay:
-    sends per 100 steps in the stay, one per run), one series per disturbance model."""
+    """The histogram's panels: per formula and strategy, one series per disturbance model.
+
+    A series holds the transmissions per lap of every whole lap (a final stay: sends per 100 steps in the
+    stay, one per run).
+    """
     panels = []
     for name, p in campaign.plans.items():
         for strategy in campaign.strategies:

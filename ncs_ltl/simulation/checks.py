@@ -288,9 +288,12 @@ def _states(scenario: Scenario, states: ArrayLike) -> FloatArray:
 def _check_plan(scenario: Scenario, abstraction: Abstraction, lasso: tuple[tuple[str, ...], tuple[str, ...]],
                 formula: str | None, X: FloatArray, *, tol: float = CONTAINMENT_TOL, offset: int = 0,
                 finished: bool = False) -> RunCheck:
-    """:func:`verify_run` on states ``X`` from the plan's step 0 (step ``offset`` of the run; steps reported
-    in the run's numbering). ``finished``: the plan was given up at the last state (a task switch), so Spot
-    judges the plan's word (which the trace must have followed) instead of the trace continued by the plan."""
+    """:func:`verify_run` on states ``X`` from the plan's step 0.
+
+    The plan's step 0 is step ``offset`` of the run; steps are reported in the run's numbering.
+    ``finished``: the plan was given up at the last state (a task switch), so Spot judges the plan's word
+    (which the trace must have followed) instead of the trace continued by the plan.
+    """
     prefix, cycle = lasso
     for r in prefix + cycle:
         if r not in abstraction.states:

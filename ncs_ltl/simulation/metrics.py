@@ -30,8 +30,9 @@ FloatArray = NDArray[np.float64]
 
 # ---------------------------------------------------------------- lower bound (notes section 7)
 def max_silent_steps(controller: SelfTriggeredController) -> np.ndarray:
-    """Per table step ``kk``: the largest ``j <= H`` with the reach set ``W_j`` fitting (centred anywhere)
-    in the trigger tube at ``kk`` (some start sample).
+    """Per table step ``kk``: the largest ``j <= H`` with the reach set ``W_j`` fitting in a trigger tube at ``kk``.
+
+    ``W_j`` may be centred anywhere, in the tube of some start sample.
 
     A tube ``c + eps Z`` admits ``W_j`` iff ``eps >= e_j`` (:func:`ncs_ltl.abstraction.costs.fit_offsets`,
     one LP per ``j`` for every tube); a region needs one LP per ``j``. The same rule gives the stored
@@ -165,8 +166,10 @@ class LapFigures:
 
 def lap_figures(ends: ArrayLike, comm_steps: ArrayLike, fit: ArrayLike | None = None,
                 horizon: int | None = None) -> LapFigures:
-    """Per whole lap: its steps and transmissions; with ``fit`` (per step ``k``, the longest silence that may end
-    at ``k``: :func:`fit_by_step`) and ``horizon``, the lower bound over the whole laps."""
+    """Per whole lap: its steps and transmissions; with ``fit`` and ``horizon``, the lower bound over the laps.
+
+    ``fit`` gives, per step ``k``, the longest silence that may end at ``k`` (:func:`fit_by_step`).
+    """
     e = np.asarray(ends, dtype=int)
     c = np.sort(np.asarray(comm_steps, dtype=int))
     counts = np.searchsorted(c, e, side="right")  # sends in [0, end]
@@ -362,8 +365,11 @@ def summarize_stays(figs: Sequence[StayFigures], limit: int | None) -> TaskSumma
 def task_figures(regions: Sequence[tuple[str, Polytope]], prefix: Sequence[str], cycle: Sequence[str],
                  states: ArrayLike, comm_steps: ArrayLike, fit: ArrayLike | None = None,
                  horizon: int | None = None) -> LapFigures | StayFigures:
-    """The per-task figures of one run: :class:`LapFigures` for a cycle of two or more regions, else
-    :class:`StayFigures` (the run's trace from its states; ``regions`` as ``(name, polytope)``)."""
+    """The per-task figures of one run: :class:`LapFigures` or :class:`StayFigures`.
+
+    :class:`LapFigures` for a cycle of two or more regions, else :class:`StayFigures` (the run's trace from
+    its states; ``regions`` as ``(name, polytope)``).
+    """
     names = [r for r, _ in regions]
     letters, steps = trace_steps(region_labels(states, [(P.H, P.b) for _, P in regions]))
     word = [names[int(i)] for i in letters]
