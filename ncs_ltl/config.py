@@ -71,10 +71,16 @@ class AbstractionSettings:
         sets the nominal's peak speed.
     nominal_speed : float
         Peak speed of the nominal trajectory in state units per second (per
-        step for a discrete model given without a period); 0 chooses it from
-        the input: ``speed_fraction / 4`` of the per-step displacement ``B U``
-        (0.75 per second on the example). A slower nominal gives longer
-        transitions but larger tubes, hence fewer transmissions.
+        step for a discrete model given without a period), the same for every
+        transition (slowed down when its tubes fail). 0, the default, is the
+        automatic pace: per transition, the speed that needs the fewest sends on
+        its own tubes, over a grid of multiples of ``speed_fraction / 4`` of the
+        per-step displacement ``B U`` (0.75 per second on the example; see
+        ``ncs_ltl/abstraction/build.py``).
+    max_transition_steps : int
+        Most steps ``L`` of one transition (0: no bound beyond the package's
+        limit); speeds that need more are not used, and a pair that no speed
+        within it joins is missing with that reason.
     max_cover_samples : int
         Most start samples tried per pair for Remark 2's cover of ``R_i``.
     second_stage : bool
@@ -102,6 +108,7 @@ class AbstractionSettings:
     planner_iterations: int = 300
     speed_fraction: float = 0.5
     nominal_speed: float = 0.0
+    max_transition_steps: int = 0
     max_cover_samples: int = 9
     second_stage: bool = True
     tube_weight: float = 1.0
@@ -506,6 +513,9 @@ def _settings(value: Any) -> AbstractionSettings:
         raise ScenarioError("abstraction.speed_fraction: must be in (0, 1]")
     if s.max_cover_samples < 1:
         raise ScenarioError("abstraction.max_cover_samples: must be at least 1")
+    if s.max_transition_steps not in (0,) and not 2 <= s.max_transition_steps <= limits.MAX_TRANSITION_STEPS:
+        raise ScenarioError(f"abstraction.max_transition_steps: must be 0 (no bound) or a number of steps "
+                            f"from 2 to {limits.MAX_TRANSITION_STEPS}, got {s.max_transition_steps}")
     if s.z_max_vertices < 2:
         raise ScenarioError("abstraction.z_max_vertices: must be at least 2")
     return s

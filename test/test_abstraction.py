@@ -180,13 +180,16 @@ def test_disturbance_too_large_stops_before_any_tube_lp():
     assert "enlarge U or shrink W" in str(err.value) and "\n" not in str(err.value)
 
 
-def test_second_stage_grows_tubes_over_the_paper_objective(paper_scenario, paper_abstraction):
-    # IMPLEMENTATION-NOTES section 3: max eps_0 alone says nothing about the later tubes.
+def test_second_stage_grows_tubes_over_the_paper_objective(paper_scenario):
+    # IMPLEMENTATION-NOTES section 3: max eps_0 alone says nothing about the later tubes. One given speed for
+    # both (the automatic pace would choose other speeds for other tubes).
     raw = copy.deepcopy(paper_scenario.raw)
+    raw["abstraction"]["nominal_speed"] = 2.0
+    both = build_abstraction(scenario_from_dict(raw))
     raw["abstraction"]["second_stage"] = False
     first_only = build_abstraction(scenario_from_dict(raw))
     for key, t in first_only.transitions.items():
-        s1, s2 = t.samples[0], paper_abstraction.transitions[key].samples[0]
+        s1, s2 = t.samples[0], both.transitions[key].samples[0]
         assert t.exists and s1.eps[0] >= 0.5 and np.all(s1.margins == 0)
         np.testing.assert_array_equal(s1.centers, s2.centers)  # same nominal, same constraints
         assert s2.eps[1:].sum() + s2.margins.sum() >= s1.eps[1:].sum() - 1e-6

@@ -38,6 +38,7 @@ file, byte for byte, whatever the number of workers or the engine.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -45,16 +46,17 @@ from typing import Callable
 import numpy as np
 
 from ..config import Region, Scenario, scenario_from_dict
-from ..errors import ScenarioError
-from ..geometry import Polytope, gauge_matrix
-from .costs import attach_costs
+from ..errors import ResourceLimitError, ScenarioError
+from ..geometry import Polytope, disturbance_reach_support, gauge_matrix
+from ..limits import MAX_TRANSITION_STEPS
+from .costs import attach_costs, fit_offsets, transition_lower_bound
 from .invariance import self_loops
 from .planner import planner, route_seed
 from .shapes import keepability
 from .system import Abstraction, SelfLoop, Transition, TubeSample
 from .trajectory import (
-    ClearanceGrid, FreeSpace, Nominal, Route, grid_route, nominal_failure, nominal_trajectory, route_job, steps_for,
-    straight_clear,
+    ClearanceGrid, FreeSpace, Nominal, Route, auto_speed, grid_route, nominal_failure, nominal_trajectory, route_job,
+    steps_for, straight_clear,
 )
 from .tubes import (
     TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, solve_problem1,
@@ -64,11 +66,19 @@ from .tubes import (
 #: ``progress(done, total, label)`` is called after each unit of work.
 Progress = Callable[[int, int, str], None]
 
-#: Slow-downs of the nominal trajectory tried in turn (L grows by these factors).
+#: Slow-downs of a given nominal speed tried in turn (L grows by these factors).
 SLOWDOWNS = (1.0, 1.5, 2.25)
 
+#: Automatic pace (``nominal_speed: 0``): the speeds tried per transition, ``base * 2 ** (k / 4)`` for ``k``
+#: in this range, ``base`` a quarter of the nominal's input reach per step (:func:`~.trajectory.auto_speed`,
+#: 0.75 per second on the example): from 0.42 base (the slowest the slow-downs reached) to 8 times base.
+PACE_GRID = tuple(range(-5, 13))
+#: Where the search starts: 4 x base, the distance the nominal's share of U moves the state in one step.
+PACE_START = 8
+
 # Order in which failure reasons are reported: the furthest stage reached wins.
-_REASON_RANK = {"no path": 0, "no feasible nominal": 1, "LP infeasible": 2, "D.1 fails": 3, "D.2 fails": 4}
+_REASON_RANK = {"no path": 0, "no feasible nominal": 1, "LP infeasible": 2, "D.1 fails": 3, "D.2 fails": 4,
+                "max_transition_steps": 5}
 
 
 def _rank(reason: str) -> int:
@@ -84,11 +94,15 @@ def free_space(scenario: Scenario, i: int, j: int) -> FreeSpace:
 
 @dataclass(frozen=True, eq=False)
 class _Attempt:
-    """Outcome of one slow-down level for one pair."""
+    """Outcome of one speed for one pair: tubes (with their cost), or the reason there are none."""
 
     samples: tuple[TubeSample, ...] | None
     reason: str | None
     checks: dict
+    speed: float = 0.0  # the nominal's peak speed, state units per step
+    L: int = 0
+    cost: int | None = None  # fewest sends on its tubes (costs.py), when they exist
+    redo: "Callable[[], _Attempt] | None" = None  # the same failure, diagnosed (see _attempt)
 
 
 def check_tube_shape(scenario: Scenario) -> None:
@@ -226,6 +240,8 @@ class PairContext:
         self.centres = [r.polytope.chebyshev[0] for r in scenario.regions]
         self.grid = ClearanceGrid(scenario.Z, scenario.outer, [o.polytope for o in scenario.obstacles],
                                   [r.polytope for r in scenario.regions])
+        Hz = gauge_matrix(scenario.Z)  # costs.py: which reach sets W_j fit in a tube of size eps
+        self.fit = fit_offsets(Hz, disturbance_reach_support(scenario.model.A, scenario.W, Hz, scenario.horizon))
 
 
 _CONTEXTS: dict[str, PairContext] = {}
@@ -249,7 +265,7 @@ def pair_context(scenario_or_raw: Scenario | dict) -> PairContext:
 
 def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
                  terminal: tuple[np.ndarray, np.ndarray] | None) -> Transition:
-    """Route, nominal, tubes and checks of the pair ``(R_i, R_j)``; the unit of work of every engine.
+    """Route, nominal, pace, tubes and checks of the pair ``(R_i, R_j)``; the unit of work of every engine.
 
     ``terminal`` is the inner stay set of ``R_j`` (its H-representation), or None
     when the transition ends in ``R_j`` itself.
@@ -269,7 +285,7 @@ def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
         if route.waypoints is None:
             continue
         tried += 1
-        tr = _analyse_pair(sc, Ri, Rj, free, route, target, terminal is not None)
+        tr = _analyse_pair(sc, ctx, Ri, Rj, free, route, target, terminal is not None)
         if tr.exists:
             best = tr
             break
@@ -285,8 +301,7 @@ def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
                   "terminal": f"stay set of {Rj.name}" if terminal is not None else Rj.name}
         best = Transition(Ri.name, Rj.name, False, "no path", 0, (), checks)
     checks = {**best.checks, "route_levels_tried": tried}
-    return Transition(best.source, best.target, best.exists, best.reason, best.L, best.samples, checks,
-                      time_s=time.perf_counter() - t0)
+    return dataclasses.replace(best, checks=checks, time_s=time.perf_counter() - t0)
 
 
 def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> Route:
@@ -308,31 +323,124 @@ def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> R
     return Route(None, c, it, t, "")
 
 
-def _analyse_pair(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: Route, target: Polytope,
-                  inner: bool) -> Transition:
-    """Nominal, tubes and checks along one route, with the slow-downs in turn."""
+def _analyse_pair(scenario: Scenario, ctx: PairContext, Ri: Region, Rj: Region, free: FreeSpace, route: Route,
+                  target: Polytope, inner: bool) -> Transition:
+    """Nominal, tubes and checks along one route: at the given speed (slowed down when the tubes fail), or,
+    with the automatic pace, at the speed that needs the fewest sends (:func:`_pace`)."""
     checks: dict = {
         "route_clearance": route.clearance,
         "route_planner": route.planner,
         "terminal": f"stay set of {Rj.name}" if inner else Rj.name,
     }
+
+    def evaluate(speed: float, diagnose: bool) -> _Attempt:
+        a = _attempt(scenario, Ri, Rj, free, route.waypoints, speed, target, diagnose)
+        if a.samples is None:
+            return a
+        cost = transition_lower_bound([smp.eps for smp in a.samples], ctx.fit, int(scenario.horizon))
+        return dataclasses.replace(a, cost=cost)
+
+    if scenario.abstraction.nominal_speed > 0:
+        chosen, failed = _given_speed(scenario, evaluate)
+    else:
+        chosen, failed = _pace(scenario, evaluate, checks)
+    if chosen is not None:
+        checks.update(chosen.checks)
+        return Transition(Ri.name, Rj.name, True, None, chosen.L, chosen.samples, checks,
+                          transmissions_lower_bound=chosen.cost, nominal_speed=_user_speed(scenario, chosen.speed))
+    checks.update(failed.checks)
+    return Transition(Ri.name, Rj.name, False, failed.reason, 0, (), checks)
+
+
+def _given_speed(scenario: Scenario, evaluate) -> tuple[_Attempt | None, _Attempt]:
+    """``abstraction.nominal_speed`` given: that speed, then the slow-downs while the tubes fail."""
     best: _Attempt | None = None
+    v = _speed_per_step(scenario)
     for slowdown in SLOWDOWNS:
-        attempt = _attempt(scenario, Ri, Rj, free, route.waypoints, slowdown, target)
+        attempt = evaluate(v / slowdown, True)
+        attempt = dataclasses.replace(attempt, checks={**attempt.checks, "slowdown": slowdown})
         if attempt.samples is not None:
-            checks.update(attempt.checks)
-            L = attempt.samples[0].L
-            return Transition(Ri.name, Rj.name, True, None, L, attempt.samples, checks)
+            return attempt, attempt
         if best is None or _rank(attempt.reason) > _rank(best.reason):  # type: ignore[arg-type]
             best = attempt
-        if attempt.reason.startswith("no feasible nominal"):  # type: ignore[union-attr]
+        if attempt.reason.startswith(("no feasible nominal", "max_transition_steps")):  # type: ignore[union-attr]
             # Too much input for the nominal (drift, distance) is not helped by going slower, and a
-            # corridor the nominal cannot keep is tried again on a route with less clearance (the caller).
+            # corridor the nominal cannot keep is tried again on a route with less clearance (the caller);
+            # slower is longer.
             break
     assert best is not None
-    checks.update(best.checks)
-    return Transition(Ri.name, Rj.name, False, best.reason, 0, (), checks)
+    return None, best
 
+
+def _pace(scenario: Scenario, evaluate, checks: dict) -> tuple[_Attempt | None, _Attempt]:
+    """The automatic pace: the speed of :data:`PACE_GRID` whose tubes need the fewest sends (ties: fewer steps).
+
+    A hill climb on the grid (the sends of a transition fall as its nominal gets faster, until the vertex
+    inputs have too little of U left to keep its tubes large, then rise; measured on the example, every pair
+    has one minimum): from :data:`PACE_START`, faster while no worse, else slower while better; when the
+    start fails, slower until one works. A failed speed costs one nominal QP and at most two LPs; its
+    diagnosis (which bound the nominal breaks) is made only for the reason reported.
+    """
+    base = auto_speed(scenario.model, scenario.U, scenario.abstraction.speed_fraction)
+    speeds = [base * 2.0 ** (k / 4.0) for k in PACE_GRID]
+    seen: dict[int, _Attempt] = {}
+
+    def at(idx: int) -> _Attempt:
+        if idx not in seen:
+            seen[idx] = evaluate(speeds[idx], False)
+        return seen[idx]
+
+    def better(a: _Attempt, b: _Attempt | None) -> bool:
+        return a.samples is not None and (b is None or (a.cost, a.L) < (b.cost, b.L))
+
+    i = PACE_GRID.index(PACE_START)
+    cur: _Attempt | None = at(i)
+    if cur.samples is None:
+        cur = None
+        while i > 0 and cur is None:  # slower until one works (a slower speed that is too long stops it)
+            i -= 1
+            a = at(i)
+            if a.samples is not None:
+                cur = a
+            elif a.reason.startswith("max_transition_steps"):  # type: ignore[union-attr]
+                break
+        step = -1
+    else:
+        step = 1 if i + 1 < len(speeds) and better(at(i + 1), cur) else -1
+        if step == 1:
+            i, cur = i + 1, at(i + 1)
+    if cur is not None:
+        while 0 <= i + step < len(speeds) and better(at(i + step), cur):
+            i += step
+            cur = at(i)
+    tried = " ".join(f"{_user_speed(scenario, speeds[k]):.3g}:{'-' if a.cost is None else a.cost}"
+                     for k, a in sorted(seen.items()))
+    checks["pace"] = f"automatic; speed:sends tried {tried}"
+    if cur is not None:
+        return cur, cur
+    return None, _pace_failure(scenario, seen, speeds)
+
+
+def _pace_failure(scenario: Scenario, seen: dict[int, _Attempt], speeds: list[float]) -> _Attempt:
+    """The reason no speed of the grid gives a transition: the furthest stage reached, diagnosed; or the bound."""
+    bound = scenario.abstraction.max_transition_steps
+    too_long = [a for a in seen.values() if a.reason.startswith("max_transition_steps")]  # type: ignore[union-attr]
+    tried = [a for a in seen.values() if a not in too_long]
+    worst = None
+    for a in tried:
+        if worst is None or _rank(a.reason) > _rank(worst.reason):  # type: ignore[arg-type]
+            worst = a
+    if worst is not None and worst.redo is not None:
+        worst = worst.redo()  # the bound the nominal breaks, for the reason reported
+    if not too_long:
+        assert worst is not None
+        return worst
+    if worst is None:
+        return min(too_long, key=lambda a: a.L)
+    slowest = max(a.speed for a in tried)
+    why = f"max_transition_steps ({bound}): slower than {_user_speed(scenario, slowest):.3g} the transition " \
+          f"needs more steps, and at the speeds that meet it: {worst.reason}"
+    return dataclasses.replace(worst, reason=why)
 
 @dataclass(frozen=True, eq=False)
 class _SampleResult:
@@ -388,13 +496,35 @@ def _sample(tp: TubeProblem, sol, nom: Nominal, route: np.ndarray) -> TubeSample
 
 
 def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: np.ndarray,
-             slowdown: float, target: Polytope) -> _Attempt:
+             speed: float, target: Polytope, diagnose: bool = True) -> _Attempt:
+    """Nominal and tubes at one peak speed (state units per step), one sample or Remark 2's cover.
+
+    With ``diagnose`` false, a nominal that fails is reported as ``"no feasible nominal"`` with ``redo``
+    set: a call that names the bound it breaks (two more LPs), made only for the reason reported.
+    """
     s = scenario.abstraction
     Hz = gauge_matrix(scenario.Z)
     Zv = scenario.Z.vertices
     hW = scenario.W.support(Hz)
-    speed = _speed_per_step(scenario)
-    base = {"slowdown": slowdown}
+    base = {"nominal_speed": _user_speed(scenario, speed)}
+    bound = s.max_transition_steps
+
+    def steps(r: np.ndarray) -> int | None:
+        """``L`` for route ``r`` at this speed, or None beyond max_transition_steps (or the package's limit)."""
+        try:
+            L = steps_for(r, scenario.model, scenario.U, s.speed_fraction, 1.0, speed)
+        except ResourceLimitError:
+            return None
+        return L if not bound or L <= bound else None
+
+    def too_long(r: np.ndarray) -> _Attempt:
+        try:
+            L = steps_for(r, scenario.model, scenario.U, s.speed_fraction, 1.0, speed)
+        except ResourceLimitError:
+            L = MAX_TRANSITION_STEPS + 1
+        limit = bound or MAX_TRANSITION_STEPS
+        return _Attempt(None, f"max_transition_steps ({limit}): at {_user_speed(scenario, speed):.3g} the "
+                        f"transition needs L = {L} steps", {**base, "D1": False, "D2": False}, speed, L)
 
     def problem(nom: Nominal) -> TubeProblem:
         return TubeProblem(scenario.model.A, scenario.model.B, Hz, Zv, hW, scenario.U, target,
@@ -402,28 +532,39 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
 
     # --- one sample from the Chebyshev centre.
     start = route[0]
-    L = steps_for(route, scenario.model, scenario.U, s.speed_fraction, slowdown, speed)
+    L = steps(route)
+    if L is None:
+        return too_long(route)
     nom = _nominal(scenario, free, route, start, route[-1], L)
     if nom is None:
-        why = nominal_failure(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
-        return _Attempt(None, f"no feasible nominal ({why})",
-                        {**base, "nominal": "QP infeasible", "D1": False, "D2": False})
+        def redo() -> _Attempt:
+            why = nominal_failure(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
+            return _Attempt(None, f"no feasible nominal ({why})",
+                            {**base, "nominal": "QP infeasible", "D1": False, "D2": False}, speed, L)
+
+        if diagnose:
+            return redo()
+        return _Attempt(None, "no feasible nominal", {**base, "nominal": "QP infeasible", "D1": False, "D2": False},
+                        speed, L, redo=redo)
     need = eps0_needed(start, Ri.polytope.vertices, Hz)
     res = _solve_sample(scenario, Ri, Rj, problem(nom), need, nom, route)
     checks = {**base, "nominal": "ok", "lp_status": res.lp_status, "eps0_needed": need, "samples": 1}
     if res.eps0 is not None:
         checks["eps0"] = res.eps0
     if res.sample is not None:
-        return _Attempt((res.sample,), None, {**checks, "D1": True, "D2": True, "cover": "single tube"})
+        return _Attempt((res.sample,), None, {**checks, "D1": True, "D2": True, "cover": "single tube"}, speed, L)
     if res.reason != "D.1 fails":
-        return _Attempt(None, res.reason, {**checks, "D1": res.reason == "D.2 fails", "D2": False})
+        return _Attempt(None, res.reason, {**checks, "D1": res.reason == "D.2 fails", "D2": False}, speed, L)
 
     # --- Remark 2: grid pieces of R_i, one start sample each, all with the same L.
     reason, cover_checks = "D.1 fails", {**checks, "D1": False, "D2": False}
     for shape in cover_grids(Ri.polytope, scenario.Z, s.max_cover_samples):
         pieces = cover_pieces(Ri.polytope, shape)
         sample_routes = [np.vstack([pc.start, route]) for pc in pieces]  # piece centre -> R_i centre -> route
-        L = max(steps_for(r, scenario.model, scenario.U, s.speed_fraction, slowdown, speed) for r in sample_routes)
+        lengths = [steps(r) for r in sample_routes]
+        if any(x is None for x in lengths):
+            continue
+        L = max(lengths)  # type: ignore[type-var]
         samples: list[TubeSample] = []
         for pc, r in zip(pieces, sample_routes):
             nom_m = _nominal(scenario, free, r, pc.start, r[-1], L)
@@ -438,8 +579,8 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
         else:
             return _Attempt(tuple(samples), None, {
                 **checks, "samples": len(samples), "D1": True, "D2": True,
-                "cover": f"{'x'.join(map(str, shape))} grid pieces of {Ri.name}"})
-    return _Attempt(None, reason, cover_checks)
+                "cover": f"{'x'.join(map(str, shape))} grid pieces of {Ri.name}"}, speed, L)
+    return _Attempt(None, reason, cover_checks, speed, L)
 
 
 def _nominal(scenario: Scenario, free: FreeSpace, route: np.ndarray, start: np.ndarray, goal: np.ndarray,
@@ -457,6 +598,12 @@ def _speed_per_step(scenario: Scenario) -> float:
     v = scenario.abstraction.nominal_speed
     period = scenario.model.period
     return v * period if period > 0 else v
+
+
+def _user_speed(scenario: Scenario, speed: float) -> float:
+    """A speed per step in the units of ``nominal_speed`` (per second; per step without a period)."""
+    period = scenario.model.period
+    return float(speed / period) if period > 0 else float(speed)
 
 
 def _hold(need: float, eps0_max: float) -> float:

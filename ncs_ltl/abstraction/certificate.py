@@ -423,6 +423,7 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
                 f"A v + B u_v in {what} - W for every vertex (worst slack {worst:.3g})")
 
     _check_costs(trans, loops, names, A, W, Z, stays, int(raw.get("horizon", 10)), add)  # costs.py's field
+    _check_pace(trans, names, raw, add)
 
 
 def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add,
@@ -611,6 +612,33 @@ def _check_costs(trans, loops, names, A, W, Z, stays, horizon, add) -> None:
         ok = stored is not None and got[0] - 1e-12 <= float(stored) <= got[1] + 1e-12
         add(f"{name}->{name} cost", ok, f"transmissions_lower_bound {stored} = 1 / the longest silence in {name} "
             f"(H = {horizon}), recomputed {got[0]:.6g}")
+
+
+def _check_pace(trans, names, raw, add) -> None:
+    """Each stored ``nominal_speed`` gives the stored ``L``, and ``L`` keeps ``max_transition_steps``.
+
+    ``L = max(2, ceil(|route| / ((1 - 0.2) v)))`` with ``|route|`` the Euclidean length of a sample's route
+    (the nominal's trapezoidal profile ramps over a fifth of the steps at each end), the largest over the
+    samples, ``v`` the speed per step (per second times the period). Which speed the build chose is not
+    re-derived here; that the speed stored is the one the tubes were built for is.
+    """
+    dyn = raw["dynamics"]
+    period = float(dyn.get("period", 0.0)) if "continuous" in dyn else 0.0
+    bound = int((raw.get("abstraction") or {}).get("max_transition_steps", 0))
+    for (src, dst), t in sorted(trans.items(), key=lambda kv: (names.index(kv[0][0]), names.index(kv[0][1]))):
+        if not t["exists"] or t.get("nominal_speed") is None:
+            continue
+        v = float(t["nominal_speed"]) * (period if period > 0 else 1.0)
+        L = int(t["L"])
+        lo = hi = 2
+        for smp in t["samples"]:
+            r = np.asarray(smp["route"], dtype=float)
+            x = float(np.linalg.norm(np.diff(r, axis=0), axis=1).sum()) / (0.8 * v) if v > 0 else np.inf
+            lo, hi = max(lo, int(np.ceil(x - 1e-9))), max(hi, int(np.ceil(x + 1e-9)))
+        ok = v > 0 and lo <= L <= hi and (not bound or L <= bound)
+        add(f"{src}->{dst} pace", ok, f"L = {L} is what nominal_speed {t['nominal_speed']:.6g} gives on its route "
+            f"(recomputed {lo}" + ("" if lo == hi else f"..{hi}") + ")" + (f", at most max_transition_steps {bound}"
+                                                                         if bound else ""))
 
 
 #: Slack of the recomputed fit test (state units), both ways.

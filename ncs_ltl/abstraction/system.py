@@ -27,6 +27,8 @@ File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/2"``)::
                        "vertices": [[...]] (q, n), "vertex_inputs": [[...]] (q, m)} ],
       # and in every transition and self-loop entry (abstraction/costs.py):
       "transmissions_lower_bound": 7,                  # int (a transition) or float (a self-loop), or null
+      # and in every transition entry (the pace, abstraction/build.py):
+      "nominal_speed": 3.0,                            # the nominal's peak speed, or null when missing
       "seed": 0, "package_version": "0.1.0"
     }
 
@@ -74,6 +76,15 @@ transition, an int, the fewest sends any scheme with the scenario's horizon
 ``l <= H`` the stay set's longest silence; null when the entry does not exist
 (or the file predates the field). The planner's ``cost="transmissions"`` reads
 it; the certificate recomputes it.
+
+``nominal_speed`` (a transition; :mod:`ncs_ltl.abstraction.build`): the peak
+speed of its nominal trajectory in the units of the scenario's
+``abstraction.nominal_speed`` (per second; per step for a model without a
+period), from which ``L`` follows (``L = max(2, ceil(|route| / (0.8 v)))`` per
+sample, the largest over the samples); with the automatic pace it is the speed
+the build chose for that transition (fewest sends on its tubes), otherwise the
+given speed or its slow-down. Null when the transition is missing (or the file
+predates the field). The certificate checks that it gives the stored ``L``.
 """
 
 from __future__ import annotations
@@ -137,6 +148,7 @@ class Transition:
     checks: dict[str, Any] = field(default_factory=dict)
     time_s: float = 0.0
     transmissions_lower_bound: int | None = None  # abstraction/costs.py
+    nominal_speed: float | None = None  # the nominal's peak speed (the pace chosen by the build)
 
 
 @dataclass(frozen=True, eq=False)
@@ -248,6 +260,7 @@ def to_json_dict(ab: Abstraction) -> dict:
                     for s in t.samples
                 ],
                 "transmissions_lower_bound": t.transmissions_lower_bound,
+                "nominal_speed": t.nominal_speed,
             }
             for t in ab.transitions.values()
         ],
@@ -300,7 +313,8 @@ def from_json_dict(d: Any) -> Abstraction:
             transitions[(t["source"], t["target"])] = Transition(
                 t["source"], t["target"], bool(t["exists"]), t["reason"], int(t["L"]), samples,
                 dict(t["checks"]), float(t.get("time_s", 0.0)),
-                transmissions_lower_bound=_cost(t.get("transmissions_lower_bound"), int))
+                transmissions_lower_bound=_cost(t.get("transmissions_lower_bound"), int),
+                nominal_speed=_cost(t.get("nominal_speed"), float))
         loops = {
             s["region"]: SelfLoop(s["region"], bool(s["exists"]), s["reason"], f(s["vertices"]), f(s["vertex_inputs"]),
                                   _cost(s.get("transmissions_lower_bound"), float),

@@ -498,24 +498,28 @@ def reference_points(route: FloatArray, L: int) -> FloatArray:
     return np.column_stack([np.interp(s, cum, route[:, i]) for i in range(route.shape[1])])
 
 
+def auto_speed(model: LTIModel, U: Polytope, speed_fraction: float) -> float:
+    """The automatic base speed (state units per step): ``speed_fraction / 4`` of the per-step reach of the input.
+
+    The reach is the mean of the support of ``B U`` along the 2n axis directions
+    (the rest of the nominal's share of the input is left to the drift ``A x``).
+    The automatic pace of the build tries multiples of it.
+    """
+    n = model.n
+    dirs = np.vstack([np.eye(n), -np.eye(n)])
+    reach = float(np.mean(U.support(dirs @ model.B)))
+    return max(0.25 * speed_fraction * reach, 1e-9)
+
+
 def steps_for(route: FloatArray, model: LTIModel, U: Polytope, speed_fraction: float, slowdown: float = 1.0,
               speed: float = 0.0) -> int:
     """Horizon ``L`` for a route from the nominal's peak speed.
 
     The peak speed is ``speed`` (state units per step) when positive; otherwise
-    ``speed_fraction / 4`` of the per-step reach of the input, taken as the mean
-    of the support of ``B U`` along the 2n axis directions (the rest of the
-    nominal's share of the input is left to the drift ``A x``; a slow nominal
-    leaves the vertex inputs room to keep the tubes large). It is divided by
-    ``slowdown``.
+    :func:`auto_speed` (a slow nominal leaves the vertex inputs room to keep the
+    tubes large). It is divided by ``slowdown``.
     """
-    n = model.n
-    if speed > 0:
-        v_peak = speed / slowdown
-    else:
-        dirs = np.vstack([np.eye(n), -np.eye(n)])
-        reach = float(np.mean(U.support(dirs @ model.B)))
-        v_peak = max(0.25 * speed_fraction * reach / slowdown, 1e-9)
+    v_peak = (speed if speed > 0 else auto_speed(model, U, speed_fraction)) / slowdown
     steps = route_length(route) / ((1 - RAMP_FRACTION) * v_peak)
     if not steps <= MAX_TRANSITION_STEPS:  # checked before any (L+1) x n array of the nominal is allocated
         raise ResourceLimitError(f"transition: the nominal would need {steps:.3g} steps, more than the "

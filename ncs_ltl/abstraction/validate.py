@@ -126,6 +126,7 @@ TRANSITION: dict[str, Spec] = {
     "samples": objects(SAMPLE),
     "time_s": number(optional=True),
     "transmissions_lower_bound": integer(0, nullable=True),  # abstraction/costs.py (null when missing)
+    "nominal_speed": number(optional=True, nullable=True),  # the pace chosen (build.py; null when missing)
 }
 
 SELF_LOOP: dict[str, Spec] = {
