@@ -41,7 +41,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -263,25 +263,58 @@ def pair_context(scenario_or_raw: Scenario | dict) -> PairContext:
     return _CONTEXTS[key]
 
 
+class PairRoutes:
+    """The routes of the unordered pair ``{R_i, R_j}``, level by level, each planned once when first needed.
+
+    ``X_ij = X_ji``, so one route serves both directions: it is planned from the
+    region of lower index (seeded from that ordered pair and the level) and
+    reversed for the other direction. So the route of a pair depends on the
+    pair alone, whichever direction asks first and whichever process plans it.
+    """
+
+    def __init__(self, sc: Scenario, ctx: "PairContext", i: int, j: int) -> None:
+        self.sc, self.ctx = sc, ctx
+        self.a, self.b = min(i, j), max(i, j)
+        self.free = free_space(sc, self.a, self.b)
+        ca, cb = ctx.centres[self.a], ctx.centres[self.b]
+        self.job = route_job(self.free, ca, cb, ctx.grid.bottleneck((self.a, self.b), ca, cb), ctx.grid.cell_gauge,
+                             float(ctx.fit[1]))
+        self._levels: dict[int, Route] = {}
+
+    @property
+    def levels(self) -> int:
+        return len(self.job.clearances)
+
+    def route(self, level: int, i: int) -> Route:
+        """The route at ``level`` from ``R_i`` (one end of the pair) to the other."""
+        if level not in self._levels:
+            self._levels[level] = _route(self.sc, self.ctx, self.job, self.a, self.b, level)
+        r = self._levels[level]
+        if i == self.a or r.waypoints is None:
+            return r
+        return dataclasses.replace(r, waypoints=r.waypoints[::-1].copy(), time_s=0.0)
+
+
 def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
-                 terminal: tuple[np.ndarray, np.ndarray] | None) -> Transition:
-    """Route, nominal, pace, tubes and checks of the pair ``(R_i, R_j)``; the unit of work of every engine.
+                 terminal: tuple[np.ndarray, np.ndarray] | None, routes: PairRoutes | None = None) -> Transition:
+    """Route, nominal, pace, tubes and checks of the pair ``(R_i, R_j)``.
 
     ``terminal`` is the inner stay set of ``R_j`` (its H-representation), or None
-    when the transition ends in ``R_j`` itself.
+    when the transition ends in ``R_j`` itself. ``routes`` (of the unordered
+    pair) lets both directions share their routes (:func:`analyse_pairs`); the
+    result is the same without.
     """
     t0 = time.perf_counter()
     ctx = pair_context(scenario_or_raw)
     sc = ctx.scenario
     Ri, Rj = sc.regions[i], sc.regions[j]
-    free = free_space(sc, i, j)
-    ci, cj = ctx.centres[i], ctx.centres[j]
-    job = route_job(free, ci, cj, ctx.grid.bottleneck((i, j), ci, cj), ctx.grid.cell_gauge)
+    routes = PairRoutes(sc, ctx, i, j) if routes is None else routes
+    free = routes.free
     target = Rj.polytope if terminal is None else Polytope.from_hrep(*terminal)
     best: Transition | None = None
     tried = 0
-    for level in range(len(job.clearances)):
-        route = _route(sc, ctx, job, i, j, level)
+    for level in range(routes.levels):
+        route = routes.route(level, i)
         if route.waypoints is None:
             continue
         tried += 1
@@ -294,14 +327,48 @@ def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
         # A route with less clearance can pass where the wide one bent too sharply or into too strong a
         # drift for the nominal's corridor; nothing else is helped by hugging the obstacles (measured on
         # the 16-region map: LP infeasibility got no better on the lower levels, at 2 to 5 s a pair).
-        if not tr.reason.startswith("no feasible nominal (corridor"):  # type: ignore[union-attr]
+        # Nor is a nominal that cannot leave (or reach) a centre that its input share cannot hold: every
+        # route starts and ends at rest there.
+        if not tr.reason.startswith("no feasible nominal (corridor") or "unholdable_end" in tr.checks:  # type: ignore
             break
+    if best is not None and not best.exists and i > routes.a and best.reason.startswith(  # type: ignore[union-attr]
+            "no feasible nominal (corridor") and "unholdable_end" not in best.checks:
+        # The shared route was planned from the other end; a route planned from this one (its own seed) bends
+        # otherwise, and a nominal that could not keep the corridor on the first may keep it on this one
+        # (seen on the 16-region map: R8 -> R1 and R8 -> R2, out of a strong drift).
+        own = _own_route(sc, ctx, i, j)
+        if own is not None:
+            tried += 1
+            tr = _analyse_pair(sc, ctx, Ri, Rj, free, own, target, terminal is not None)
+            if tr.exists or _rank(tr.reason) > _rank(best.reason):  # type: ignore[arg-type]
+                best = tr
     if best is None:
         checks = {"route_clearance": 0.0, "route_planner": "", "D1": False, "D2": False,
                   "terminal": f"stay set of {Rj.name}" if terminal is not None else Rj.name}
         best = Transition(Ri.name, Rj.name, False, "no path", 0, (), checks)
     checks = {**best.checks, "route_levels_tried": tried}
     return dataclasses.replace(best, checks=checks, time_s=time.perf_counter() - t0)
+
+
+def analyse_pairs(scenario_or_raw: Scenario | dict, i: int, j: int, directions: Sequence[tuple[int, int]],
+                  terminals: Sequence[tuple[np.ndarray, np.ndarray] | None]) -> list[Transition]:
+    """:func:`analyse_pair` for the given directions of the unordered pair ``{i, j}`` (``(i, j)``, ``(j, i)``
+    or both), sharing its routes; ``terminals[k]`` is the stay set of the target of ``directions[k]``.
+    The unit of work of every engine."""
+    ctx = pair_context(scenario_or_raw)
+    routes = PairRoutes(ctx.scenario, ctx, i, j)
+    return [analyse_pair(ctx.scenario, a, b, term, routes) for (a, b), term in zip(directions, terminals)]
+
+
+def _own_route(sc: Scenario, ctx: PairContext, i: int, j: int) -> Route | None:
+    """The first-level route planned from ``R_i`` (seeded from ``(i, j)``), when a planner is needed at all."""
+    free = free_space(sc, i, j)
+    ci, cj = ctx.centres[i], ctx.centres[j]
+    job = route_job(free, ci, cj, ctx.grid.bottleneck((i, j), ci, cj), ctx.grid.cell_gauge, float(ctx.fit[1]))
+    if straight_clear(job, 0):  # the same segment as the shared route's
+        return None
+    r = _route(sc, ctx, job, i, j, 0)
+    return r if r.waypoints is not None else None
 
 
 def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> Route:
@@ -333,8 +400,8 @@ def _analyse_pair(scenario: Scenario, ctx: PairContext, Ri: Region, Rj: Region, 
         "terminal": f"stay set of {Rj.name}" if inner else Rj.name,
     }
 
-    def evaluate(speed: float, diagnose: bool) -> _Attempt:
-        a = _attempt(scenario, Ri, Rj, free, route.waypoints, speed, target, diagnose)
+    def evaluate(speed: float, diagnose: bool, cover: bool = True) -> _Attempt:
+        a = _attempt(scenario, Ri, Rj, free, route.waypoints, speed, target, diagnose, float(ctx.fit[1]), cover)
         if a.samples is None:
             return a
         cost = transition_lower_bound([smp.eps for smp in a.samples], ctx.fit, int(scenario.horizon))
@@ -363,10 +430,11 @@ def _given_speed(scenario: Scenario, evaluate) -> tuple[_Attempt | None, _Attemp
             return attempt, attempt
         if best is None or _rank(attempt.reason) > _rank(best.reason):  # type: ignore[arg-type]
             best = attempt
-        if attempt.reason.startswith(("no feasible nominal", "max_transition_steps")):  # type: ignore[union-attr]
+        if attempt.reason.startswith(("no feasible nominal", "max_transition_steps")) or \
+                str(attempt.checks.get("lp_status", "")).startswith("infeasible (clearance"):  # type: ignore
             # Too much input for the nominal (drift, distance) is not helped by going slower, and a
             # corridor the nominal cannot keep is tried again on a route with less clearance (the caller);
-            # slower is longer.
+            # slower is longer; and a slower nominal on the same route passes as close to the same obstacle.
             break
     assert best is not None
     return None, best
@@ -380,20 +448,38 @@ def _pace(scenario: Scenario, evaluate, checks: dict) -> tuple[_Attempt | None, 
     has one minimum): from :data:`PACE_START`, faster while no worse, else slower while better; when the
     start fails, slower until one works. A failed speed costs one nominal QP and at most two LPs; its
     diagnosis (which bound the nominal breaks) is made only for the reason reported.
+
+    The climb uses single tubes only; Remark 2's cover (several start samples, each with its own nominal
+    and LPs: up to ten times the work) is tried in a second climb when no speed gives a single tube that
+    contains ``R_i`` (on the example the covers a fast nominal needed cost more sends than the single
+    tubes of slower ones).
     """
     base = auto_speed(scenario.model, scenario.U, scenario.abstraction.speed_fraction)
     speeds = [base * 2.0 ** (k / 4.0) for k in PACE_GRID]
+    cur, seen = _climb(len(speeds), PACE_GRID.index(PACE_START), lambda idx: evaluate(speeds[idx], False, False))
+    if cur is None and any(a.reason == "D.1 fails" for a in seen.values()):
+        cur, seen = _climb(len(speeds), PACE_GRID.index(PACE_START), lambda idx: evaluate(speeds[idx], False, True))
+    tried = " ".join(f"{_user_speed(scenario, speeds[k]):.3g}:{'-' if a.cost is None else a.cost}"
+                     for k, a in sorted(seen.items()))
+    checks["pace"] = f"automatic; speed:sends tried {tried}"
+    if cur is not None:
+        return cur, cur
+    return None, _pace_failure(scenario, seen, speeds)
+
+
+def _climb(n: int, start: int, evaluate: Callable[[int], _Attempt]) -> tuple[_Attempt | None, dict[int, _Attempt]]:
+    """The hill climb of :func:`_pace` over speeds ``0 .. n-1`` (slow to fast): the best attempt and all tried."""
     seen: dict[int, _Attempt] = {}
 
     def at(idx: int) -> _Attempt:
         if idx not in seen:
-            seen[idx] = evaluate(speeds[idx], False)
+            seen[idx] = evaluate(idx)
         return seen[idx]
 
     def better(a: _Attempt, b: _Attempt | None) -> bool:
         return a.samples is not None and (b is None or (a.cost, a.L) < (b.cost, b.L))
 
-    i = PACE_GRID.index(PACE_START)
+    i = start
     cur: _Attempt | None = at(i)
     if cur.samples is None:
         cur = None
@@ -402,23 +488,18 @@ def _pace(scenario: Scenario, evaluate, checks: dict) -> tuple[_Attempt | None, 
             a = at(i)
             if a.samples is not None:
                 cur = a
-            elif a.reason.startswith("max_transition_steps"):  # type: ignore[union-attr]
-                break
+            elif a.reason.startswith("max_transition_steps") or "unholdable_end" in a.checks:  # type: ignore
+                break  # longer, or slower still at a centre the nominal cannot hold
         step = -1
     else:
-        step = 1 if i + 1 < len(speeds) and better(at(i + 1), cur) else -1
+        step = 1 if i + 1 < n and better(at(i + 1), cur) else -1
         if step == 1:
             i, cur = i + 1, at(i + 1)
     if cur is not None:
-        while 0 <= i + step < len(speeds) and better(at(i + step), cur):
+        while 0 <= i + step < n and better(at(i + step), cur):
             i += step
             cur = at(i)
-    tried = " ".join(f"{_user_speed(scenario, speeds[k]):.3g}:{'-' if a.cost is None else a.cost}"
-                     for k, a in sorted(seen.items()))
-    checks["pace"] = f"automatic; speed:sends tried {tried}"
-    if cur is not None:
-        return cur, cur
-    return None, _pace_failure(scenario, seen, speeds)
+    return cur, seen
 
 
 def _pace_failure(scenario: Scenario, seen: dict[int, _Attempt], speeds: list[float]) -> _Attempt:
@@ -453,7 +534,7 @@ class _SampleResult:
 
 
 def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, need: float, nom: Nominal,
-                  route: np.ndarray) -> _SampleResult:
+                  route: np.ndarray, min_tube: float = 0.0) -> _SampleResult:
     """Tubes for one nominal trajectory that pass (D.1) for ``need`` and (D.2), or the first failing reason.
 
     With the second stage on, its LP is tried first with ``eps_0`` held at
@@ -465,6 +546,11 @@ def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, n
     """
     s = scenario.abstraction
     Z = scenario.Z
+    if np.any(tp.eps_bar[1:] < min_tube - 1e-9):
+        # Every tube X_l (l >= 1) holds the image of X_{l-1} plus W, so eps_l >= e_1 = min{e : W fits in e Z}
+        # (costs.py), while eps_l <= eps_bar_l: a nominal that passes closer than e_1 to a blocking set has
+        # no tubes, and the LPs need not prove it (on a route that hugs an obstacle they took seconds).
+        return _SampleResult(None, "LP infeasible", None, "infeasible (clearance below the disturbance's reach)")
     asm = assemble(tp)
     if s.second_stage and tp.eps_bar[0] >= need:
         caps = d2_caps(tp.centers, Z, Ri.polytope, Rj.polytope)
@@ -496,8 +582,9 @@ def _sample(tp: TubeProblem, sol, nom: Nominal, route: np.ndarray) -> TubeSample
 
 
 def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: np.ndarray,
-             speed: float, target: Polytope, diagnose: bool = True) -> _Attempt:
-    """Nominal and tubes at one peak speed (state units per step), one sample or Remark 2's cover.
+             speed: float, target: Polytope, diagnose: bool = True, min_tube: float = 0.0,
+             cover: bool = True) -> _Attempt:
+    """Nominal and tubes at one peak speed (state units per step), one sample or (with ``cover``) Remark 2's cover.
 
     With ``diagnose`` false, a nominal that fails is reported as ``"no feasible nominal"`` with ``redo``
     set: a call that names the bound it breaks (two more LPs), made only for the reason reported.
@@ -535,25 +622,36 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
     L = steps(route)
     if L is None:
         return too_long(route)
-    nom = _nominal(scenario, free, route, start, route[-1], L)
+    report: dict = {}
+    ends = [e for e, c in (("start", route[0]), ("goal", route[-1])) if not _holdable(scenario, c)]
+    nom = _nominal(scenario, free, route, start, route[-1], L, report, ends)
     if nom is None:
+        failed = {**base, "nominal": "QP infeasible", "D1": False, "D2": False}
+        end = report.get("end")
+        if end is not None:
+            failed["nominal_end"] = end  # it cannot even leave its start (reach its goal) within the corridor
+        where = ""
+        if end is not None:  # tested only at a centre that cannot be held
+            region = Ri if end == "start" else Rj
+            where = f" near {region.name}, whose centre the nominal's share of U cannot hold against the drift"
+            failed["unholdable_end"] = region.name
+
         def redo() -> _Attempt:
             why = nominal_failure(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
-            return _Attempt(None, f"no feasible nominal ({why})",
-                            {**base, "nominal": "QP infeasible", "D1": False, "D2": False}, speed, L)
+            return _Attempt(None, f"no feasible nominal ({why}{where if why.startswith('corridor') else ''})",
+                            failed, speed, L)
 
         if diagnose:
             return redo()
-        return _Attempt(None, "no feasible nominal", {**base, "nominal": "QP infeasible", "D1": False, "D2": False},
-                        speed, L, redo=redo)
+        return _Attempt(None, "no feasible nominal", failed, speed, L, redo=redo)
     need = eps0_needed(start, Ri.polytope.vertices, Hz)
-    res = _solve_sample(scenario, Ri, Rj, problem(nom), need, nom, route)
+    res = _solve_sample(scenario, Ri, Rj, problem(nom), need, nom, route, min_tube)
     checks = {**base, "nominal": "ok", "lp_status": res.lp_status, "eps0_needed": need, "samples": 1}
     if res.eps0 is not None:
         checks["eps0"] = res.eps0
     if res.sample is not None:
         return _Attempt((res.sample,), None, {**checks, "D1": True, "D2": True, "cover": "single tube"}, speed, L)
-    if res.reason != "D.1 fails":
+    if res.reason != "D.1 fails" or not cover:
         return _Attempt(None, res.reason, {**checks, "D1": res.reason == "D.2 fails", "D2": False}, speed, L)
 
     # --- Remark 2: grid pieces of R_i, one start sample each, all with the same L.
@@ -570,7 +668,8 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
             nom_m = _nominal(scenario, free, r, pc.start, r[-1], L)
             if nom_m is None:
                 break
-            res_m = _solve_sample(scenario, Ri, Rj, problem(nom_m), eps0_needed(pc.start, pc.vertices, Hz), nom_m, r)
+            res_m = _solve_sample(scenario, Ri, Rj, problem(nom_m), eps0_needed(pc.start, pc.vertices, Hz), nom_m, r,
+                                  min_tube)
             if res_m.sample is None:
                 if res_m.reason == "D.2 fails":
                     reason = "D.2 fails"
@@ -584,13 +683,47 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
 
 
 def _nominal(scenario: Scenario, free: FreeSpace, route: np.ndarray, start: np.ndarray, goal: np.ndarray,
-             L: int) -> Nominal | None:
-    """The nominal QP with the corridor around the route, else with separating half-spaces (see there)."""
+             L: int, report: dict | None = None, ends: Sequence[str] = ()) -> Nominal | None:
+    """The nominal QP with the corridor around the route, else with separating half-spaces (see there).
+
+    ``ends``: the ends (``"start"``, ``"goal"``) whose first or last steps are tested alone before the QP
+    (those at a centre the nominal's input share cannot hold, where it fails most). ``report["end"]``: the
+    end at which both fail already, when they do.
+    """
     f = scenario.abstraction.speed_fraction
-    nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f)
+    first: dict = {}
+    nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f, report=first, ends=ends)
     if nom is None:
-        nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f, separating=True)
+        second: dict = {}
+        nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f, separating=True,
+                                 report=second, lp_first=True, ends=ends)
+        if nom is None and report is not None and first.get("end") is not None and first.get("end") == \
+                second.get("end"):
+            report["end"] = first["end"]
     return nom
+
+
+_HOLDABLE: dict[tuple, bool] = {}
+
+
+def _holdable(scenario: Scenario, c: np.ndarray) -> bool:
+    """Whether some input in ``speed_fraction * U`` holds the state at ``c``: ``(I - A) c = B u`` (one small LP,
+    remembered per scenario and point: the ends of every route are the regions' centres)."""
+    from .highs import feasible
+
+    key = (scenario.digest, np.asarray(c, dtype=float).tobytes())
+    if key in _HOLDABLE:
+        return _HOLDABLE[key]
+    if len(_HOLDABLE) > 4096:
+        _HOLDABLE.clear()
+    A, B = scenario.model.A, scenario.model.B
+    U, f = scenario.U, scenario.abstraction.speed_fraction
+    need = c - A @ c
+    M = np.vstack([B, U.H])
+    lo = np.concatenate([need, np.full(U.H.shape[0], -np.inf)])
+    hi = np.concatenate([need, f * U.b])
+    _HOLDABLE[key] = ok = feasible(M, lo, hi) is not False
+    return ok
 
 
 def _speed_per_step(scenario: Scenario) -> float:

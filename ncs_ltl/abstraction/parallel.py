@@ -1,11 +1,13 @@
 """Pairs in parallel: on every core (a process pool, the default), or on a Dask cluster.
 
-Every ordered pair is one task, :func:`~ncs_ltl.abstraction.build.analyse_pair`
-(route, nominal, tube LPs, checks). A task depends on the scenario, its pair and
-the target's stay set alone: its route is planned in a fresh child seeded from
-``(seed, i, j)`` (:mod:`~ncs_ltl.abstraction.planner`) and its LPs are
-deterministic. So the results, gathered in pair order, make the same file for
-any number of workers and any engine.
+Every unordered pair ``{i, j}`` is one task,
+:func:`~ncs_ltl.abstraction.build.analyse_pairs` (the route, shared by both
+directions, then per direction the pace, nominal, tube LPs and checks), the
+longest first. A task depends on the scenario, its pair and the targets' stay
+sets alone: its route is planned in a fresh child seeded from ``(seed, i, j)``
+(:mod:`~ncs_ltl.abstraction.planner`) and its LPs are deterministic. So the
+results, gathered in pair order, make the same file for any number of workers
+and any engine.
 
 Engines:
 
@@ -73,7 +75,7 @@ def run_pairs(scenario: Scenario, pairs: Sequence[tuple[int, int]],
     on_result : callable, optional
         Called with each :class:`Transition` as it arrives.
     """
-    from .build import analyse_pair, pair_context
+    from .build import analyse_pairs, pair_context
 
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ClusterError(f"workers: must be a positive integer, got {workers!r}")
@@ -82,19 +84,20 @@ def run_pairs(scenario: Scenario, pairs: Sequence[tuple[int, int]],
     if scheduler is not None:
         engine = "dask"
     n_workers = default_workers() if workers is None else workers
-    tasks = [(i, j, terminals[j]) for i, j in pairs]
-    out: list[Transition | None] = [None] * len(tasks)
+    tasks = _tasks(scenario, pairs, terminals)
+    out: list[Transition | None] = [None] * len(pairs)
 
-    def done(k: int, tr: Transition) -> None:
-        out[k] = tr
-        if on_result is not None:
-            on_result(tr)
+    def done(ks: Sequence[int], trs: Sequence[Transition]) -> None:
+        for k, tr in zip(ks, trs):
+            out[k] = tr
+            if on_result is not None:
+                on_result(tr)
 
     if engine == "dask":
         _run_dask(scenario, tasks, n_workers, scheduler, done)
     elif n_workers == 1 or len(tasks) <= 1:
-        for k, (i, j, term) in enumerate(tasks):
-            done(k, analyse_pair(scenario, i, j, term))
+        for ks, (i, j, dirs, terms) in tasks:
+            done(ks, analyse_pairs(scenario, i, j, dirs, terms))
     else:
         from .planner import zygotes
 
@@ -105,10 +108,30 @@ def run_pairs(scenario: Scenario, pairs: Sequence[tuple[int, int]],
         counter = ctx.Value("i", 0)
         with ProcessPoolExecutor(max_workers=k, mp_context=ctx, initializer=_init_worker,
                                  initargs=(counter,)) as pool:
-            futures = {pool.submit(_pool_task, i, j, term): k for k, (i, j, term) in enumerate(tasks)}
+            futures = {pool.submit(_pool_task, *task): ks for ks, task in tasks}
             for fut in as_completed(futures):
                 done(futures[fut], fut.result())
     return [tr for tr in out if tr is not None]
+
+
+def _tasks(scenario: Scenario, pairs: Sequence[tuple[int, int]],
+           terminals: Sequence[tuple[np.ndarray, np.ndarray] | None]) -> list:
+    """One task per unordered pair (both directions share their routes), the longest first.
+
+    Each task is ``(indices into pairs, (i, j, directions, their terminals))``. The
+    order only balances the load (a long pair started last would leave the other
+    workers idle): the distance between the regions' centres estimates a pair's
+    work. Results go back to their places in ``pairs``.
+    """
+    groups: dict[tuple[int, int], list[int]] = {}
+    for k, (i, j) in enumerate(pairs):
+        groups.setdefault((min(i, j), max(i, j)), []).append(k)
+    centres = [r.polytope.chebyshev[0] for r in scenario.regions]
+    tasks = []
+    for (a, b), ks in groups.items():
+        dirs = [tuple(pairs[k]) for k in ks]
+        tasks.append((ks, (a, b, dirs, [terminals[d[1]] for d in dirs])))
+    return sorted(tasks, key=lambda t: -float(np.linalg.norm(centres[t[1][0]] - centres[t[1][1]])))
 
 
 def _init_worker(counter) -> None:
@@ -121,23 +144,23 @@ def _init_worker(counter) -> None:
     pl.assign(pl._POOL[idx])
 
 
-def _pool_task(i: int, j: int, terminal) -> Transition:
-    """A pair in a forked pool worker, on the context the parent built before forking."""
-    from .build import _CONTEXTS, analyse_pair
+def _pool_task(i: int, j: int, dirs, terms) -> list[Transition]:
+    """An unordered pair in a forked pool worker, on the context the parent built before forking."""
+    from .build import _CONTEXTS, analyse_pairs
 
     (ctx,) = _CONTEXTS.values()
-    return analyse_pair(ctx.scenario, i, j, terminal)
+    return analyse_pairs(ctx.scenario, i, j, dirs, terms)
 
 
-def _dask_task(raw: dict, i: int, j: int, terminal) -> Transition:
-    """A pair on a Dask worker: the scenario is rebuilt from its mapping once per worker."""
-    from .build import analyse_pair
+def _dask_task(raw: dict, i: int, j: int, dirs, terms) -> list[Transition]:
+    """An unordered pair on a Dask worker: the scenario is rebuilt from its mapping once per worker."""
+    from .build import analyse_pairs
 
-    return analyse_pair(raw, i, j, terminal)
+    return analyse_pairs(raw, i, j, dirs, terms)
 
 
 def _run_dask(scenario: Scenario, tasks, n_workers: int, scheduler: str | None,
-              done: Callable[[int, Transition], None]) -> None:
+              done: Callable[[Sequence[int], Sequence[Transition]], None]) -> None:
     import logging
 
     from distributed import Client, LocalCluster
@@ -161,9 +184,9 @@ def _run_dask(scenario: Scenario, tasks, n_workers: int, scheduler: str | None,
 
         tag = uuid.uuid4().hex[:12]  # task keys unique on a shared cluster
         raw = client.scatter(scenario.raw, broadcast=True)
-        futures = [client.submit(_dask_task, raw, i, j, term, pure=False, key=f"ncs-ltl-pair-{tag}-{k}")
-                   for k, (i, j, term) in enumerate(tasks)]
-        index = {f.key: k for k, f in enumerate(futures)}
+        futures = [client.submit(_dask_task, raw, *task, pure=False, key=f"ncs-ltl-pair-{tag}-{k}")
+                   for k, (_, task) in enumerate(tasks)]
+        index = {f.key: tasks[k][0] for k, f in enumerate(futures)}
         for fut in dask_completed(futures, loop=client.loop):
             done(index[fut.key], fut.result())
     finally:

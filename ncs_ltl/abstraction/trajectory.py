@@ -40,13 +40,13 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage, sparse
-from scipy.optimize import linprog
 
 from ..config import AbstractionSettings
 from ..dynamics import LTIModel
 from ..errors import ResourceLimitError
 from ..limits import MAX_TRANSITION_STEPS
 from ..geometry import Polytope, distance_to_blocking, gauge_matrix, inner_distance
+from .highs import feasible
 
 FloatArray = NDArray[np.float64]
 
@@ -233,17 +233,17 @@ def segment_clear(a: FloatArray, b: FloatArray, H: FloatArray, bvec: FloatArray,
     """
     if starts.size == 0:
         return True
-    d = b - a
+    # Called for every motion OMPL checks: few numpy calls (no errstate, method forms), same arithmetic.
     num = bvec - H @ a
-    den = H @ d
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = num / den
-    lo = np.where(den < -1e-15, t, -np.inf)
-    hi = np.where(den > 1e-15, t, np.inf)
-    lo = np.where((np.abs(den) <= 1e-15) & (num <= tol), np.inf, lo)  # parallel row with a outside
-    t_lo = np.maximum(np.maximum.reduceat(lo, starts), 0.0)
-    t_hi = np.minimum(np.minimum.reduceat(hi, starts), 1.0)
-    return bool(np.all(t_hi - t_lo <= tol))
+    den = H @ (b - a)
+    neg, pos = den < -1e-15, den > 1e-15
+    t = np.divide(num, den, out=np.zeros_like(num), where=neg | pos)
+    lo = np.where(neg, t, -np.inf)
+    lo[~(neg | pos) & (num <= tol)] = np.inf  # parallel row with a outside
+    hi = np.where(pos, t, np.inf)
+    t_lo = np.maximum.reduceat(lo, starts)
+    t_hi = np.minimum.reduceat(hi, starts)
+    return bool((np.minimum(t_hi, 1.0) - np.maximum(t_lo, 0.0) <= tol).all())
 
 
 #: OMPL attempts per clearance level: (planner, iteration budget in units of planner_iterations).
@@ -265,13 +265,15 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
     H, b, starts, Ho, bo = job.sets[level]
     tol = 1e-9
 
+    bo_tol = bo + tol
+
     def valid_point(x: FloatArray) -> bool:
-        if np.any(Ho @ x > bo + tol):
+        if (Ho @ x > bo_tol).any():
             return False
         if starts.size == 0:
             return True
         # Inside a grown blocking set when every row of that set is strictly negative.
-        return bool(np.all(np.maximum.reduceat(H @ x - b, starts) >= -tol))
+        return bool((np.maximum.reduceat(H @ x - b, starts) >= -tol).all())
 
     if not (valid_point(job.start) and valid_point(job.goal)):
         return None, float(c), 0
@@ -286,7 +288,7 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
         si = ob.SpaceInformation(space)
 
         def point(state) -> FloatArray:
-            return np.fromiter((state[i] for i in range(n)), dtype=float, count=n)
+            return np.array([state[i] for i in range(n)])
 
         class Motion(ob.MotionValidator):
             # Exact segment test instead of OMPL's sampling along the segment: one numpy
@@ -428,17 +430,25 @@ def _segment_ok(a: FloatArray, b_: FloatArray, H, b, starts, Ho, bo, tol: float 
     return segment_clear(a, b_, H, b, starts)
 
 
-def route_job(free: FreeSpace, start: FloatArray, goal: FloatArray, bottleneck: float, cell_gauge: float) -> RouteJob:
+def route_job(free: FreeSpace, start: FloatArray, goal: FloatArray, bottleneck: float, cell_gauge: float,
+              least: float = 0.0) -> RouteJob:
     """The route query from ``start`` to ``goal`` in ``free``, with its ladder of clearance levels.
 
     The first level is 80 % of the grid's bottleneck clearance less half a grid
-    cell (the grid's estimate may be off by that much); then half of it; then no
-    clearance at all.
+    cell (the grid's estimate may be off by that much); then half of it; then
+    ``least``, the least clearance any tube needs: every tube after the first
+    holds the image of its predecessor plus W, so it is at least ``e_1 =
+    min{e : W fits in e Z}`` wide (:mod:`~ncs_ltl.abstraction.costs`), and a
+    route that comes closer than that to a blocking set carries no tubes
+    (measured on the 16-region map: every pair tried on the old last level,
+    no clearance at all, ended "LP infeasible"). Levels at or below ``least``
+    are dropped.
     """
     V = free.outer.vertices
     lo, hi = V.min(axis=0), V.max(axis=0)
     first = max(0.8 * (bottleneck - 0.5 * cell_gauge), 0.0)
-    ladder = [c for c in (first, 0.5 * first) if c > 0] + [0.0]
+    least = max(float(least), 0.0)
+    ladder = [c for c in (first, 0.5 * first) if c > least] + [least]
     levels = tuple(dict.fromkeys(round(c, 12) for c in ladder))
     return RouteJob(start, goal, lo, hi, levels, tuple(free.inflated(c) for c in levels))
 
@@ -539,6 +549,9 @@ def nominal_trajectory(
     corridor: float = 0.5,
     separating: bool = False,
     feasibility_only: bool = False,
+    report: dict | None = None,
+    lp_first: bool = False,
+    ends: Sequence[str] = ("start", "goal"),
 ) -> Nominal | bool | None:
     r"""Feasible nominal trajectory along ``route`` by one QP on OSQP, or ``None`` if infeasible.
 
@@ -564,6 +577,14 @@ def nominal_trajectory(
     bounds the velocity, whereas a half-space separating the position from an
     obstacle (which spans every velocity) does not. The builder tries it when
     the plain corridor is infeasible.
+
+    Before any QP, the first and the last :data:`END_STEPS` steps (of the
+    ``ends`` named) are tested alone (:func:`_end_feasible`, an LP of a few
+    dozen variables each): a nominal that cannot leave its start, or reach its
+    goal, within the corridor is refused at once, and ``report["end"]`` (when
+    ``report`` is given) says which end, ``"start"`` or ``"goal"``. With ``lp_first`` the LPs that decide
+    feasibility come before any OSQP run (for an instance that is likely
+    infeasible: the builder's separating-plane retry).
     """
     import osqp
 
@@ -576,42 +597,61 @@ def nominal_trajectory(
 
     nx, nu = (L + 1) * n, L * m
     N = nx + nu
-    # Cost 1/2 z' P z + q' z.
+    # Cost 1/2 z' P z + q' z: P = diag(2 I, 2 (rho D'D + rho0 I)), D the first difference of the inputs.
+    # Every matrix is assembled from index arithmetic into one COO matrix: a chain of sparse products
+    # (kron, hstack) cost several times the solve on short transitions.
     rho, rho0 = 1e-2, 1e-4
-    D = sparse.diags([np.ones((L - 1) * m), -np.ones((L - 1) * m)], [m, 0], shape=((L - 1) * m, nu)) if L > 1 else \
-        sparse.csr_matrix((0, nu))
-    Pu = 2 * (rho * (D.T @ D) + rho0 * sparse.eye(nu))
-    P = sparse.block_diag([2 * sparse.eye(nx), Pu], format="csc")
+    P = _nominal_cost(L, n, m, rho, rho0)
     q = np.concatenate([-2 * ref.reshape(-1), np.zeros(nu)])
-    # Dynamics: x_{k+1} - A x_k - B u_k = 0.
-    Sx = sparse.kron(sparse.eye(L, L + 1, k=1), sparse.eye(n)) - sparse.kron(sparse.eye(L, L + 1), sparse.csr_matrix(A))
-    Su = -sparse.kron(sparse.eye(L), sparse.csr_matrix(B))
-    A_dyn = sparse.hstack([Sx, Su])
-    # Endpoints.
-    E0 = sparse.hstack([sparse.eye(n, nx), sparse.csr_matrix((n, nu))])
-    EL = sparse.hstack([sparse.eye(n, nx, k=L * n), sparse.csr_matrix((n, nu))])
+    coo = _Coo()
+    # Dynamics, rows k n + a: x_{k+1} - A x_k - B u_k = 0.
+    k_, a_ = np.divmod(np.arange(L * n), n)
+    coo.add(k_ * n + a_, (k_ + 1) * n + a_, np.ones(L * n))
+    coo.add(np.repeat(k_ * n + a_, n), (k_[:, None] * n + np.arange(n)[None, :]).reshape(-1), -np.tile(A.reshape(-1), L))
+    coo.add(np.repeat(k_ * n + a_, m), nx + (k_[:, None] * m + np.arange(m)[None, :]).reshape(-1),
+            -np.tile(B.reshape(-1), L))
+    # Endpoints x_0 = start, x_L = goal.
+    coo.add(L * n + np.arange(n), np.arange(n), np.ones(n))
+    coo.add(L * n + n + np.arange(n), L * n + np.arange(n), np.ones(n))
+    n_eq = L * n + 2 * n
     # Inputs in f U.
-    A_u = sparse.hstack([sparse.csr_matrix((L * U.H.shape[0], nx)), sparse.kron(sparse.eye(L), sparse.csr_matrix(U.H))])
+    ku = U.H.shape[0]
+    k_, r_ = np.divmod(np.arange(L * ku), ku)
+    coo.add(n_eq + np.repeat(k_ * ku + r_, m), nx + (k_[:, None] * m + np.arange(m)[None, :]).reshape(-1),
+            np.tile(U.H.reshape(-1), L))
     u_hi = np.tile(speed_fraction * U.b, L)
-    # Corridor around interior reference points.
+    # Corridor around interior reference points (over the states only).
     inner = np.arange(1, L)
-    sel = sparse.csr_matrix((np.ones(inner.size), (np.arange(inner.size), inner)), shape=(inner.size, L + 1))
-    A_c = sparse.hstack([sparse.kron(sel, sparse.csr_matrix(Hz)), sparse.csr_matrix((inner.size * Hz.shape[0], nu))])
-    c_hi = (ref[inner] @ Hz.T + corridor * clear[inner, None]).reshape(-1)
+    qz = Hz.shape[0]
     if corridor == np.inf:  # the diagnosis of nominal_failure: no corridor at all
-        A_c, c_hi = sparse.csr_matrix((0, N)), np.zeros(0)
+        A_cx, c_hi = sparse.csr_matrix((0, nx)), np.zeros(0)
     elif separating:
-        rows, c_hi = separating_rows(free, ref, inner, 1.0 - corridor)
-        A_c = sparse.hstack([rows, sparse.csr_matrix((rows.shape[0], nu))])
-
-    Acon = sparse.vstack([A_dyn, E0, EL, A_u, A_c], format="csc")
+        A_cx, c_hi = separating_rows(free, ref, inner, 1.0 - corridor)
+    else:
+        cr = np.arange(inner.size * qz)
+        k_, r_ = inner[cr // qz], cr % qz
+        A_cx = sparse.csr_matrix((np.tile(Hz.reshape(-1), inner.size),
+                                  (np.repeat(cr, n), (k_[:, None] * n + np.arange(n)[None, :]).reshape(-1))),
+                                 shape=(cr.size, nx))
+        c_hi = (ref[inner] @ Hz.T + corridor * clear[inner, None]).reshape(-1)
+    if L > 2 * END_STEPS and corridor != np.inf:
+        for end, (k0, k1) in (("start", (0, END_STEPS)), ("goal", (L - END_STEPS, L))):
+            if end in ends and not _end_feasible(A, B, U, speed_fraction, L, k0, k1, start if k0 == 0 else goal, A_cx, c_hi):
+                if report is not None:
+                    report["end"] = end
+                return None
+    cx = A_cx.tocoo()
+    coo.add(n_eq + L * ku + cx.row, cx.col, cx.data)
+    Acon = coo.csc((n_eq + L * ku + c_hi.size, N))
     lo = np.concatenate([np.zeros(L * n), start, goal, np.full(u_hi.size, -np.inf), np.full(c_hi.size, -np.inf)])
     hi = np.concatenate([np.zeros(L * n), start, goal, u_hi, c_hi])
     solved = (osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE)
 
     def run_osqp(max_iter: int):
         solver = osqp.OSQP()
-        solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-6, eps_rel=1e-6, max_iter=max_iter,
+        # 1e-5 with polishing: the states are simulated from the inputs anyway, and the goal is met to
+        # about 1e-6 (measured on the example; 1e-6 took twice the iterations).
+        solver.setup(P, q, Acon, lo, hi, verbose=False, eps_abs=1e-5, eps_rel=1e-5, max_iter=max_iter,
                      polishing=True, scaling=10)
         return solver.solve(raise_error=False)
 
@@ -620,16 +660,11 @@ def nominal_trajectory(
     # if it does not solve, LPs on HiGHS decide feasibility (the constraints are linear), a coarse
     # relaxation first (every K-th step, :func:`_coarse_feasible`: infeasible there means
     # infeasible here), then the full one; only a feasible instance gets OSQP's full budget.
-    res = None if feasibility_only else run_osqp(QUICK_ITERATIONS)
+    res = None if (feasibility_only or lp_first) else run_osqp(QUICK_ITERATIONS)
     if res is None or res.info.status_val not in solved:
-        if not _coarse_feasible(A, B, U, speed_fraction, L, start, goal, sparse.csr_matrix(A_c)[:, :nx], c_hi, Hz):
+        if not _coarse_feasible(A, B, U, speed_fraction, L, start, goal, A_cx, c_hi, Hz):
             return None
-        A_eq = sparse.vstack([A_dyn, E0, EL], format="csr")
-        b_eq = np.concatenate([np.zeros(L * n), start, goal])
-        A_in = sparse.vstack([A_u, A_c], format="csr")
-        b_in = np.concatenate([u_hi, c_hi])
-        feas = linprog(np.zeros(N), A_ub=A_in, b_ub=b_in, A_eq=A_eq, b_eq=b_eq, bounds=(None, None), method="highs")
-        if feas.status != 0:
+        if feasible(Acon, lo, hi) is not True:
             return None
         if feasibility_only:
             return True
@@ -650,8 +685,83 @@ def nominal_trajectory(
     return Nominal(centers=x, inputs=u, reference=ref)
 
 
+class _Coo:
+    """Triplets of a sparse matrix, gathered block by block and assembled once."""
+
+    def __init__(self) -> None:
+        self.rows: list[np.ndarray] = []
+        self.cols: list[np.ndarray] = []
+        self.vals: list[np.ndarray] = []
+
+    def add(self, rows, cols, vals) -> None:
+        self.rows.append(np.asarray(rows, dtype=np.int64))
+        self.cols.append(np.asarray(cols, dtype=np.int64))
+        self.vals.append(np.asarray(vals, dtype=float))
+
+    def csc(self, shape: tuple[int, int]) -> sparse.csc_matrix:
+        if not self.rows:
+            return sparse.csc_matrix(shape)
+        return sparse.csc_matrix((np.concatenate(self.vals), (np.concatenate(self.rows), np.concatenate(self.cols))),
+                                 shape=shape)
+
+
+def _nominal_cost(L: int, n: int, m: int, rho: float, rho0: float) -> sparse.csc_matrix:
+    """``P = diag(2 I_{(L+1) n}, 2 (rho D'D + rho0 I_{L m}))`` with ``D`` the first difference of the inputs."""
+    nx, nu = (L + 1) * n, L * m
+    coo = _Coo()
+    coo.add(np.arange(nx), np.arange(nx), np.full(nx, 2.0))
+    k = np.arange(L)
+    deg = np.where((k == 0) | (k == L - 1), 1.0, 2.0) if L > 1 else np.zeros(L)  # diagonal of D'D per input
+    diag = 2 * (rho * np.repeat(deg, m) + rho0)
+    coo.add(nx + np.arange(nu), nx + np.arange(nu), diag)
+    if L > 1:
+        i = nx + np.arange((L - 1) * m)
+        coo.add(i, i + m, np.full(i.size, -2 * rho))
+        coo.add(i + m, i, np.full(i.size, -2 * rho))
+    return coo.csc((nx + nu, nx + nu))
+
+
 #: OSQP iterations of the first, short run of the nominal QP.
 QUICK_ITERATIONS = 4000
+#: Steps at each end of a nominal tested alone before its QP (:func:`_end_feasible`).
+END_STEPS = 30
+
+
+def _end_feasible(A: FloatArray, B: FloatArray, U: Polytope, f: float, L: int, k0: int, k1: int,
+                  fixed: FloatArray, corridor: sparse.csr_matrix, c_hi: FloatArray) -> bool:
+    """Whether the steps ``k0 .. k1`` of the nominal alone (the start fixed when ``k0 = 0``, else the goal at
+    ``k1 = L``) admit states and inputs in ``f U`` within the corridor rows of those steps.
+
+    A relaxation (the other steps' constraints dropped): False proves the whole
+    nominal infeasible. On the 16-region map it decides most infeasible pairs,
+    whose drift at an end exceeds the nominal's share of U, in about a
+    millisecond (the full problem needs an OSQP run and two LPs).
+    """
+    n, m = B.shape
+    K = k1 - k0
+    nx = (K + 1) * n
+    coo = _Coo()
+    k_, a_ = np.divmod(np.arange(K * n), n)  # rows k n + a: x_{k+1} - A x_k - B u_k = 0 (local steps)
+    coo.add(k_ * n + a_, (k_ + 1) * n + a_, np.ones(K * n))
+    coo.add(np.repeat(k_ * n + a_, n), (k_[:, None] * n + np.arange(n)[None, :]).reshape(-1), -np.tile(A.reshape(-1), K))
+    coo.add(np.repeat(k_ * n + a_, m), nx + (k_[:, None] * m + np.arange(m)[None, :]).reshape(-1),
+            -np.tile(B.reshape(-1), K))
+    at = 0 if k0 == 0 else K
+    coo.add(K * n + np.arange(n), at * n + np.arange(n), np.ones(n))
+    ku = U.H.shape[0]
+    k_, r_ = np.divmod(np.arange(K * ku), ku)
+    base = K * n + n
+    coo.add(base + np.repeat(k_ * ku + r_, m), nx + (k_[:, None] * m + np.arange(m)[None, :]).reshape(-1),
+            np.tile(U.H.reshape(-1), K))
+    base += K * ku
+    C = corridor.tocsr()[:, k0 * n:(k1 + 1) * n]  # rows of other steps become empty
+    keep = np.flatnonzero(np.diff(C.indptr) > 0)
+    Ck = C[keep].tocoo()
+    coo.add(base + Ck.row, Ck.col, Ck.data)
+    A_all = coo.csc((base + keep.size, nx + K * m))
+    lo = np.concatenate([np.zeros(K * n), fixed, np.full(K * ku + keep.size, -np.inf)])
+    hi = np.concatenate([np.zeros(K * n), fixed, np.tile(f * U.b, K), c_hi[keep]])
+    return feasible(A_all, lo, hi) is not False
 #: Steps of the coarse relaxation of the nominal's feasibility (about this many coarse steps).
 COARSE_STEPS = 40
 
@@ -718,9 +828,10 @@ def _coarse_feasible(A: FloatArray, B: FloatArray, U: Polytope, f: float, L: int
         cols = np.array([coarse_index[c // n] * n + c % n for c in Ck.col])
         blocks.append(sparse.csr_matrix((Ck.data, (Ck.row, cols)), shape=(int(keep.sum()), nxc + nv)))
         rhs.append(c_hi[keep])
-    res = linprog(np.zeros(nxc + nv), A_ub=sparse.vstack(blocks, format="csr"), b_ub=np.concatenate(rhs),
-                  A_eq=A_eq, b_eq=b_eq, bounds=(None, None), method="highs")
-    return res.status != 2
+    A_ub = sparse.vstack(blocks, format="csr")
+    b_ub = np.concatenate(rhs)
+    return feasible(sparse.vstack([A_eq, A_ub], format="csc"), np.concatenate([b_eq, np.full(b_ub.size, -np.inf)]),
+                    np.concatenate([b_eq, b_ub])) is not False
 
 
 def separating_rows(free: FreeSpace, ref: FloatArray, steps: NDArray[np.int64], keep: float

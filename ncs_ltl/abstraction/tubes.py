@@ -16,7 +16,7 @@ vertices ``x_{l,s} = xhat_l + eps_l z_s``. Problem 1 is the LP
 
 for all ``l < L`` and ``s``, with margins ``d = 0``: ``(L+1) + L p m`` variables,
 assembled in one sparse matrix by Kronecker products (no loop per vertex or step)
-and solved by HiGHS (``scipy.optimize.linprog(method="highs")``).
+and solved by HiGHS (highspy, :mod:`~ncs_ltl.abstraction.highs`: one model for both stages).
 
 Its objective alone is a trap for communication (IMPLEMENTATION-NOTES section
 3): a simplex vertex shrinks the tubes to about ``W`` right after the start. The
@@ -43,9 +43,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
-from scipy.optimize import linprog
 
 from ..geometry import Polytope, distance_to_blocking
+from .highs import LP
 
 FloatArray = NDArray[np.float64]
 
@@ -119,52 +119,59 @@ class TubeSolution:
 
 
 class _Assembled:
-    """The constraint matrix of Problem 1 (with margin columns), shared by both stages."""
+    """The constraint matrix of Problem 1 (with margin columns), shared by both stages, as one HiGHS model.
+
+    Assembled as one COO matrix from index arithmetic (no Python loop per vertex
+    or step, and no chain of sparse products: those cost more than the solve on
+    short transitions). The two stages change only costs and column bounds, so
+    each solve after the first starts from the last basis (:class:`~.highs.LP`).
+    """
 
     def __init__(self, tp: TubeProblem) -> None:
         L, (p, n), q, m = tp.L, tp.Zv.shape, tp.Hz.shape[0], tp.B.shape[1]
         self.L, self.p, self.m = L, p, m
         self.n_eps, self.n_u = L + 1, L * p * m
+        n_var = self.n_eps + self.n_u + L
         G = (tp.Zv @ tp.A.T) @ tp.Hz.T  # G[s, k] = Hz_k . A z_s, coefficient of eps_l
         HB = tp.Hz @ tp.B  # (q, m), coefficient of u_{l,s}
-        pq = p * q
         # Rows ordered (l, s, k). Columns: eps_0..eps_L | u_{0,0}..u_{L-1,p-1} | d_1..d_L.
-        dyn = sparse.hstack([
-            sparse.kron(sparse.eye(L, L + 1), G.reshape(pq, 1))
-            - sparse.kron(sparse.eye(L, L + 1, k=1), np.ones((pq, 1))),
-            sparse.kron(sparse.eye(L * p), HB),
-            sparse.kron(sparse.eye(L), np.ones((pq, 1))),
-        ])
+        n_dyn = L * p * q
+        r = np.arange(n_dyn)
+        l_of = r // (p * q)
+        ls_of = r // q  # l * p + s
+        rows = [r, r, np.repeat(r, m), r]
+        cols = [l_of, l_of + 1, self.n_eps + (ls_of[:, None] * m + np.arange(m)[None, :]).reshape(-1),
+                self.n_eps + self.n_u + l_of]
+        vals = [np.tile(G.reshape(-1), L), -np.ones(n_dyn), np.tile(HB.reshape(-1), L * p), np.ones(n_dyn)]
         drift = tp.centers[:-1] @ tp.A.T - tp.centers[1:]  # A xhat_l - xhat_{l+1}
         dyn_rhs = (-tp.hW[None, None, :] - (drift @ tp.Hz.T)[:, None, :]).repeat(p, axis=1).reshape(-1)
         # Terminal (eq. terminal_constraints): eps_L max_s H_j z_s <= b_j - H_j xhat_L.
         Hj, bj = tp.target.H, tp.target.b
-        term_coef = (Hj @ tp.Zv.T).max(axis=1)
         kt = Hj.shape[0]
-        term = sparse.hstack([
-            sparse.csr_matrix((term_coef, (np.arange(kt), np.full(kt, L))), shape=(kt, L + 1)),
-            sparse.csr_matrix((kt, self.n_u + L)),
-        ])
-        term_rhs = bj - Hj @ tp.centers[-1]
+        rows.append(n_dyn + np.arange(kt))
+        cols.append(np.full(kt, L))
+        vals.append((Hj @ tp.Zv.T).max(axis=1))
+        rhs = [dyn_rhs, bj - Hj @ tp.centers[-1]]
+        n_row = n_dyn + kt
         # Inputs (eq. constraint_u): variable bounds for a box U, rows otherwise.
         self.u_lo = np.full(self.n_u, -np.inf)
         self.u_hi = np.full(self.n_u, np.inf)
-        blocks = [dyn, term]
-        rhs = [dyn_rhs, term_rhs]
         if tp.U.box is not None:
             self.u_lo = np.tile(tp.U.box[0] + LP_MARGIN, L * p)
             self.u_hi = np.tile(tp.U.box[1] - LP_MARGIN, L * p)
         else:
             ku = tp.U.H.shape[0]
-            blocks.append(sparse.hstack([
-                sparse.csr_matrix((L * p * ku, L + 1)),
-                sparse.kron(sparse.eye(L * p), tp.U.H),
-                sparse.csr_matrix((L * p * ku, L)),
-            ]))
+            ru = np.arange(L * p * ku)
+            rows.append(n_row + np.repeat(ru, m))
+            cols.append(self.n_eps + ((ru // ku)[:, None] * m + np.arange(m)[None, :]).reshape(-1))
+            vals.append(np.tile(tp.U.H.reshape(-1), L * p))
             rhs.append(np.tile(tp.U.b, L * p))
-        self.A_ub = sparse.vstack(blocks, format="csr")
+            n_row += L * p * ku
+        self.A_ub = sparse.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                      shape=(n_row, n_var))
         self.b_ub = np.concatenate(rhs) - LP_MARGIN
-        self.n_var = self.n_eps + self.n_u + L
+        self.n_var = n_var
+        self._lp: LP | None = None
 
     def solve(self, c: FloatArray, eps_lo: FloatArray, eps_hi: FloatArray, free_margins: bool) -> TubeSolution:
         L = self.L
@@ -172,12 +179,13 @@ class _Assembled:
         hi = np.concatenate([eps_hi, self.u_hi, np.full(L, np.inf if free_margins else 0.0)])
         if np.any(hi < lo):
             return _infeasible(L, self.p, self.m)
-        # Presolve finds little to remove in this LP and costs about a third of the solve time.
-        res = linprog(c, A_ub=self.A_ub, b_ub=self.b_ub, bounds=np.column_stack([lo, hi]), method="highs-ds",
-                      options={"presolve": False})
-        if res.status != 0 or res.x is None:
-            return _infeasible(L, self.p, self.m, "infeasible" if res.status == 2 else str(res.message))
-        x = res.x
+        if self._lp is None:
+            self._lp = LP(self.A_ub, np.full(self.b_ub.size, -np.inf), self.b_ub, lo, hi, c)
+            status, x = self._lp.solve()
+        else:
+            status, x = self._lp.solve(c, lo, hi)
+        if x is None:
+            return _infeasible(L, self.p, self.m, status)
         eps = np.clip(x[: self.n_eps], eps_lo, eps_hi)
         # Clipped into the bounds that HiGHS meets only to its tolerance (the margin absorbs the change).
         u = np.clip(x[self.n_eps: self.n_eps + self.n_u], self.u_lo, self.u_hi).reshape(L, self.p, self.m)

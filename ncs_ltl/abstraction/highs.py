@@ -1,0 +1,93 @@
+"""HiGHS (highspy) for the builder's LPs: one model, solved, then re-solved with other costs and bounds.
+
+The tube LPs of one start sample share their constraint matrix (Problem 1 and
+the second stage differ in costs and column bounds only), so one HiGHS model
+serves all of them and each re-solve starts from the previous basis. scipy's
+``linprog`` would rebuild and re-check the model on every call (about half of a
+small LP's time went there, measured on the example).
+
+Every :class:`LP` is a fresh HiGHS instance (50 us), so no solve depends on what
+the process solved before: the file stays the same whatever the number of
+workers.
+"""
+
+from __future__ import annotations
+
+import highspy
+import numpy as np
+from numpy.typing import NDArray
+from scipy import sparse
+
+FloatArray = NDArray[np.float64]
+
+_OPTIONS = (("output_flag", False), ("solver", "simplex"), ("simplex_strategy", 1), ("random_seed", 0))
+
+
+class LP:
+    """``min c'x`` s.t. ``row_lo <= A x <= row_hi``, ``col_lo <= x <= col_hi`` on HiGHS's dual simplex.
+
+    ``presolve`` is off by default: it finds little to remove in the tube LPs
+    and cost about a third of their solve time.
+    """
+
+    def __init__(self, A: sparse.spmatrix, row_lo: FloatArray, row_hi: FloatArray, col_lo: FloatArray,
+                 col_hi: FloatArray, cost: FloatArray | None = None, presolve: bool = False) -> None:
+        A = sparse.csc_matrix(A)
+        self.n = A.shape[1]
+        h = highspy._Highs()  # the bare core class: the wrapper's constructor prints a banner
+        for key, val in _OPTIONS + (("presolve", "on" if presolve else "off"),):
+            h.setOptionValue(key, val)
+        lp = highspy.HighsLp()
+        lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
+        lp.col_cost_ = np.zeros(self.n) if cost is None else np.asarray(cost, dtype=float)
+        lp.col_lower_ = np.asarray(col_lo, dtype=float)
+        lp.col_upper_ = np.asarray(col_hi, dtype=float)
+        lp.row_lower_ = np.asarray(row_lo, dtype=float)
+        lp.row_upper_ = np.asarray(row_hi, dtype=float)
+        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
+        lp.a_matrix_.start_ = A.indptr.astype(np.int32)
+        lp.a_matrix_.index_ = A.indices.astype(np.int32)
+        lp.a_matrix_.value_ = A.data.astype(float)
+        h.passModel(lp)
+        self._h = h
+        self._all = np.arange(self.n, dtype=np.int32)
+
+    def solve(self, cost: FloatArray | None = None, col_lo: FloatArray | None = None,
+              col_hi: FloatArray | None = None) -> tuple[str, FloatArray | None]:
+        """Solve, first replacing the costs and/or column bounds given: ``(status, x)``.
+
+        ``status`` is ``"optimal"``, ``"infeasible"`` or HiGHS's model status; ``x`` is None unless optimal.
+        """
+        h = self._h
+        if cost is not None:
+            h.changeColsCost(self.n, self._all, np.asarray(cost, dtype=float))
+        if col_lo is not None or col_hi is not None:
+            info = h.getLp()
+            lo = np.asarray(info.col_lower_ if col_lo is None else col_lo, dtype=float)
+            hi = np.asarray(info.col_upper_ if col_hi is None else col_hi, dtype=float)
+            h.changeColsBounds(self.n, self._all, lo, hi)
+        h.run()
+        status = h.getModelStatus()
+        if status == highspy.HighsModelStatus.kOptimal:
+            return "optimal", np.asarray(h.getSolution().col_value, dtype=float)
+        if status == highspy.HighsModelStatus.kInfeasible:
+            return "infeasible", None
+        return h.modelStatusToString(status), None
+
+
+def feasible(A: sparse.spmatrix, row_lo: FloatArray, row_hi: FloatArray, col_lo: FloatArray | None = None,
+             col_hi: FloatArray | None = None) -> bool | None:
+    """Whether ``row_lo <= A x <= row_hi`` (with the column bounds; free columns by default) has a point.
+
+    With presolve, which often decides infeasibility alone. None when HiGHS
+    decides neither (an iteration limit, a numerical failure).
+    """
+    n = A.shape[1]
+    lp = LP(A, row_lo, row_hi, np.full(n, -np.inf) if col_lo is None else col_lo,
+            np.full(n, np.inf) if col_hi is None else col_hi, presolve=True)
+    status, _ = lp.solve()
+    if status == "optimal":
+        return True
+    if status == "infeasible":
+        return False
+    return None
