@@ -102,7 +102,6 @@ class _Attempt:
     speed: float = 0.0  # the nominal's peak speed, state units per step
     L: int = 0
     cost: int | None = None  # fewest sends on its tubes (costs.py), when they exist
-    redo: "Callable[[], _Attempt] | None" = None  # the same failure, diagnosed (see _attempt)
 
 
 def check_tube_shape(scenario: Scenario) -> None:
@@ -464,7 +463,7 @@ def _pace(scenario: Scenario, evaluate, checks: dict) -> tuple[_Attempt | None, 
     checks["pace"] = f"automatic; speed:sends tried {tried}"
     if cur is not None:
         return cur, cur
-    return None, _pace_failure(scenario, seen, speeds)
+    return None, _pace_failure(scenario, seen, speeds, lambda v: evaluate(v, True, True))
 
 
 def _climb(n: int, start: int, evaluate: Callable[[int], _Attempt]) -> tuple[_Attempt | None, dict[int, _Attempt]]:
@@ -502,7 +501,8 @@ def _climb(n: int, start: int, evaluate: Callable[[int], _Attempt]) -> tuple[_At
     return cur, seen
 
 
-def _pace_failure(scenario: Scenario, seen: dict[int, _Attempt], speeds: list[float]) -> _Attempt:
+def _pace_failure(scenario: Scenario, seen: dict[int, _Attempt], speeds: list[float],
+                  exact: Callable[[float], _Attempt] | None = None) -> _Attempt:
     """The reason no speed of the grid gives a transition: the furthest stage reached, diagnosed; or the bound."""
     bound = scenario.abstraction.max_transition_steps
     too_long = [a for a in seen.values() if a.reason.startswith("max_transition_steps")]  # type: ignore[union-attr]
@@ -511,8 +511,8 @@ def _pace_failure(scenario: Scenario, seen: dict[int, _Attempt], speeds: list[fl
     for a in tried:
         if worst is None or _rank(a.reason) > _rank(worst.reason):  # type: ignore[arg-type]
             worst = a
-    if worst is not None and worst.redo is not None:
-        worst = worst.redo()  # the bound the nominal breaks, for the reason reported
+    if worst is not None and exact is not None:
+        worst = exact(worst.speed)  # the reason reported, found without the probes' shortcuts
     if not too_long:
         assert worst is not None
         return worst
@@ -534,7 +534,7 @@ class _SampleResult:
 
 
 def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, need: float, nom: Nominal,
-                  route: np.ndarray, min_tube: float = 0.0) -> _SampleResult:
+                  route: np.ndarray, min_tube: float = 0.0, probe: bool = False) -> _SampleResult:
     """Tubes for one nominal trajectory that pass (D.1) for ``need`` and (D.2), or the first failing reason.
 
     With the second stage on, its LP is tried first with ``eps_0`` held at
@@ -542,7 +542,11 @@ def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, n
     it is feasible, Problem 1 is feasible with ``eps_0 >= need``, i.e. (D.1)
     holds, and one LP did it all. Otherwise (or with the second stage off)
     Problem 1 is solved as written, (D.1) is tested on its optimum, and the
-    second stage follows with caps from that optimum.
+    second stage follows with caps from that optimum. With ``probe`` (a speed
+    the automatic pace only tries) a failed first LP ends it as ``"D.1
+    fails"`` (on the example the two-stage path never rescued a probe whose
+    one-LP path failed); the reason reported for a missing transition is
+    recomputed without it.
     """
     s = scenario.abstraction
     Z = scenario.Z
@@ -558,6 +562,8 @@ def _solve_sample(scenario: Scenario, Ri: Region, Rj: Region, tp: TubeProblem, n
                                     s.margin_weight)
         if direct.ok and check_d2(tp.centers, direct.eps, Z, Ri.polytope, Rj.polytope):
             return _SampleResult(_sample(tp, direct, nom, route), None, None, direct.status)
+        if probe:
+            return _SampleResult(None, "D.1 fails", None, f"probe: {direct.status} with eps_0 held at (D.1)'s need")
     first = solve_problem1(tp, asm)
     if not first.ok:
         return _SampleResult(None, "LP infeasible", None, first.status)
@@ -586,8 +592,9 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
              cover: bool = True) -> _Attempt:
     """Nominal and tubes at one peak speed (state units per step), one sample or (with ``cover``) Remark 2's cover.
 
-    With ``diagnose`` false, a nominal that fails is reported as ``"no feasible nominal"`` with ``redo``
-    set: a call that names the bound it breaks (two more LPs), made only for the reason reported.
+    With ``diagnose`` false (a probe of the automatic pace) a nominal that fails is reported as ``"no
+    feasible nominal"`` without naming the bound it breaks (two more LPs), OSQP's certificate of
+    infeasibility is trusted, and a failed first tube LP ends the sample (see :func:`_solve_sample`).
     """
     s = scenario.abstraction
     Hz = gauge_matrix(scenario.Z)
@@ -624,7 +631,7 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
         return too_long(route)
     report: dict = {}
     ends = [e for e, c in (("start", route[0]), ("goal", route[-1])) if not _holdable(scenario, c)]
-    nom = _nominal(scenario, free, route, start, route[-1], L, report, ends)
+    nom = _nominal(scenario, free, route, start, route[-1], L, report, ends, probe=not diagnose)
     if nom is None:
         failed = {**base, "nominal": "QP infeasible", "D1": False, "D2": False}
         end = report.get("end")
@@ -636,16 +643,13 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
             where = f" near {region.name}, whose centre the nominal's share of U cannot hold against the drift"
             failed["unholdable_end"] = region.name
 
-        def redo() -> _Attempt:
-            why = nominal_failure(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
-            return _Attempt(None, f"no feasible nominal ({why}{where if why.startswith('corridor') else ''})",
-                            failed, speed, L)
-
-        if diagnose:
-            return redo()
-        return _Attempt(None, "no feasible nominal", failed, speed, L, redo=redo)
+        if not diagnose:
+            return _Attempt(None, "no feasible nominal", failed, speed, L)
+        why = nominal_failure(scenario.model, scenario.U, free, route, start, route[-1], L, s.speed_fraction)
+        return _Attempt(None, f"no feasible nominal ({why}{where if why.startswith('corridor') else ''})", failed,
+                        speed, L)
     need = eps0_needed(start, Ri.polytope.vertices, Hz)
-    res = _solve_sample(scenario, Ri, Rj, problem(nom), need, nom, route, min_tube)
+    res = _solve_sample(scenario, Ri, Rj, problem(nom), need, nom, route, min_tube, probe=not diagnose)
     checks = {**base, "nominal": "ok", "lp_status": res.lp_status, "eps0_needed": need, "samples": 1}
     if res.eps0 is not None:
         checks["eps0"] = res.eps0
@@ -683,20 +687,22 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
 
 
 def _nominal(scenario: Scenario, free: FreeSpace, route: np.ndarray, start: np.ndarray, goal: np.ndarray,
-             L: int, report: dict | None = None, ends: Sequence[str] = ()) -> Nominal | None:
+             L: int, report: dict | None = None, ends: Sequence[str] = (), probe: bool = False) -> Nominal | None:
     """The nominal QP with the corridor around the route, else with separating half-spaces (see there).
 
     ``ends``: the ends (``"start"``, ``"goal"``) whose first or last steps are tested alone before the QP
     (those at a centre the nominal's input share cannot hold, where it fails most). ``report["end"]``: the
-    end at which both fail already, when they do.
+    end at which both fail already, when they do. ``probe``: a speed the automatic pace tries, where OSQP's
+    certificate of infeasibility is trusted (a failed probe then costs two short OSQP runs, not six LPs).
     """
     f = scenario.abstraction.speed_fraction
     first: dict = {}
-    nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f, report=first, ends=ends)
+    nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f, report=first, ends=ends,
+                             probe=probe)
     if nom is None:
         second: dict = {}
         nom = nominal_trajectory(scenario.model, scenario.U, free, route, start, goal, L, f, separating=True,
-                                 report=second, lp_first=True, ends=ends)
+                                 report=second, lp_first=not probe, ends=ends, probe=probe)
         if nom is None and report is not None and first.get("end") is not None and first.get("end") == \
                 second.get("end"):
             report["end"] = first["end"]

@@ -552,6 +552,7 @@ def nominal_trajectory(
     report: dict | None = None,
     lp_first: bool = False,
     ends: Sequence[str] = ("start", "goal"),
+    probe: bool = False,
 ) -> Nominal | bool | None:
     r"""Feasible nominal trajectory along ``route`` by one QP on OSQP, or ``None`` if infeasible.
 
@@ -584,7 +585,9 @@ def nominal_trajectory(
     goal, within the corridor is refused at once, and ``report["end"]`` (when
     ``report`` is given) says which end, ``"start"`` or ``"goal"``. With ``lp_first`` the LPs that decide
     feasibility come before any OSQP run (for an instance that is likely
-    infeasible: the builder's separating-plane retry).
+    infeasible: the builder's separating-plane retry). With ``probe`` (a
+    speed the automatic pace only tries) OSQP's own certificate of primal
+    infeasibility is taken as it is, without the LPs that would confirm it.
     """
     import osqp
 
@@ -661,6 +664,8 @@ def nominal_trajectory(
     # relaxation first (every K-th step, :func:`_coarse_feasible`: infeasible there means
     # infeasible here), then the full one; only a feasible instance gets OSQP's full budget.
     res = None if (feasibility_only or lp_first) else run_osqp(QUICK_ITERATIONS)
+    if probe and res is not None and res.info.status_val == osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE:
+        return None
     if res is None or res.info.status_val not in solved:
         if not _coarse_feasible(A, B, U, speed_fraction, L, start, goal, A_cx, c_hi, Hz):
             return None
