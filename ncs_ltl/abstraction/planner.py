@@ -17,15 +17,20 @@ route is planned in its own child process:
 - a fork from the zygote costs a few milliseconds (measured: 4 ms with a small
   query), against about 140 ms for a fresh interpreter importing OMPL.
 
-A build starts its zygotes first (:class:`started`), so that their OMPL imports
-overlap its own set-up, and stops them when it ends; a process pool's workers
-take theirs from the parent (:func:`zygotes`, :func:`assign`). A lone call of
-:func:`planner` starts one that lives until :func:`close_all` or exit. From an ordinary
-process a zygote is a ``multiprocessing`` fork child. A Dask worker is a
-daemonic process, and ``multiprocessing`` refuses to start children there, so
-there the zygote is a separate interpreter (``python -m
-ncs_ltl.abstraction.planner``) talking over its stdin and stdout; it never
-imports anything of the parent's state. The parent process never imports OMPL.
+One zygote serves every worker of a build: it has one channel (a query pipe
+and a reply pipe) per worker, forks a child per query as it arrives, and that
+child answers on the worker's own channel, so routes of several workers are
+planned at once while OMPL is imported once per build (about 0.14 s of CPU
+saved per further worker). A build starts the zygote first (:class:`started`),
+so that its OMPL import overlaps the build's own set-up, and stops it when it
+ends; a process pool's workers take their channels from the parent
+(:func:`zygotes`, :func:`assign`). A lone call of :func:`planner` starts one
+that lives until :func:`close_all` or exit. From an ordinary process the zygote
+is a ``multiprocessing`` fork child. A Dask worker is a daemonic process, and
+``multiprocessing`` refuses to start children there, so there the zygote is a
+separate interpreter (``python -m ncs_ltl.abstraction.planner``, one channel)
+talking over its stdin and stdout; it never imports anything of the parent's
+state. The parent process never imports OMPL.
 """
 
 from __future__ import annotations
@@ -44,9 +49,9 @@ from typing import Any
 from ..errors import SolverError
 
 _LOCK = threading.Lock()
-#: Zygotes owned by this process (a build stops them when it ends); the first is this process's own planner.
+#: Channels to the zygote owned by this process (a build stops it when it ends); the first is this process's own.
 _POOL: "list[RoutePlanner]" = []
-#: In a pool worker: the parent's zygote handed to it (:func:`assign`), with the worker's pid.
+#: In a pool worker: the parent's channel handed to it (:func:`assign`), with the worker's pid.
 _ASSIGNED: "tuple[int, RoutePlanner] | None" = None
 
 
@@ -56,33 +61,77 @@ def route_seed(seed: int, i: int, j: int) -> int:
     return 1 + int.from_bytes(digest[:4], "little") % (2**31 - 2)
 
 
-class RoutePlanner:
-    """A handle on one zygote process; :meth:`plan` answers one query at a time."""
+class _Zygote:
+    """The zygote process and its channels, one per worker (one for a separate interpreter)."""
 
-    def __init__(self) -> None:
-        self._pid_owner = os.getpid()
+    def __init__(self, channels: int) -> None:
+        self.owner = os.getpid()
         if multiprocessing.current_process().daemon:
-            # Daemonic (a Dask worker): a separate interpreter on stdin/stdout.
-            self._proc: Any = subprocess.Popen(
+            # Daemonic (a Dask worker): a separate interpreter on stdin/stdout, one channel.
+            self.proc: Any = subprocess.Popen(
                 [sys.executable, "-m", "ncs_ltl.abstraction.planner"], stdin=subprocess.PIPE,
                 stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, close_fds=True)
-            self._send = Connection(os.dup(self._proc.stdin.fileno()), readable=False)
-            self._recv = Connection(os.dup(self._proc.stdout.fileno()), writable=False)
-            self._proc.stdin.close()
-            self._proc.stdout.close()
+            send = Connection(os.dup(self.proc.stdin.fileno()), readable=False)
+            recv = Connection(os.dup(self.proc.stdout.fileno()), writable=False)
+            self.proc.stdin.close()
+            self.proc.stdout.close()
+            self.handles = [RoutePlanner(self, send, recv)]
+            return
+        ctx = multiprocessing.get_context("fork")
+        reqs = [ctx.Pipe(duplex=False) for _ in range(channels)]
+        ress = [ctx.Pipe(duplex=False) for _ in range(channels)]
+        self.proc = ctx.Process(target=_zygote, args=([r for r, _ in reqs], [w for _, w in ress]), daemon=True)
+        self.proc.start()
+        for (r, _), (_, w) in zip(reqs, ress):
+            r.close()
+            w.close()
+        self.handles = [RoutePlanner(self, w, r) for (_, w), (r, _) in zip(reqs, ress)]
+
+    def alive(self) -> bool:
+        return self.proc is not None and self.owner == os.getpid()
+
+    def stop(self) -> None:
+        # An explicit stop: other processes forked meanwhile may hold copies of the query pipes, so the
+        # zygote would not see their ends.
+        owner = os.getpid() == self.owner
+        if self.proc is not None and owner:
+            try:
+                self.handles[0].send_raw(None)
+            except (OSError, BrokenPipeError, ValueError):
+                pass
+        for h in self.handles:
+            h.close_connections()
+        proc = self.proc
+        if proc is None or not owner:
+            return
+        if isinstance(proc, subprocess.Popen):
+            try:
+                proc.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
         else:
-            ctx = multiprocessing.get_context("fork")
-            req_r, req_w = ctx.Pipe(duplex=False)
-            res_r, res_w = ctx.Pipe(duplex=False)
-            self._proc = ctx.Process(target=_zygote, args=(req_r, res_w), daemon=True)
-            self._proc.start()
-            req_r.close()
-            res_w.close()
-            self._send, self._recv = req_w, res_r
+            proc.join(timeout=5.0)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+        self.proc = None
+
+
+class RoutePlanner:
+    """A channel to the zygote; :meth:`plan` answers one query at a time."""
+
+    def __init__(self, zygote: _Zygote, send: Connection, recv: Connection) -> None:
+        self._zygote, self._send, self._recv = zygote, send, recv
         self._count = 0
 
     def alive(self) -> bool:
-        return self._proc is not None and self._pid_owner == os.getpid()
+        return self._zygote.alive() and self._send is not None
+
+    def send_raw(self, msg: Any) -> None:
+        if self._send is None:
+            raise OSError("channel closed")
+        self._send.send(msg)
 
     def plan(self, job: Any, level: int, settings: Any, seed: int, guard_s: float) -> tuple:
         """``plan_one(job, settings, level)`` in a fresh child seeded with ``seed``: ``(waypoints, clearance,
@@ -90,6 +139,8 @@ class RoutePlanner:
         self._count += 1
         tag = (os.getpid(), self._count)  # a reply left over by a process that died mid-query is skipped
         try:
+            if self._send is None or self._recv is None:
+                raise OSError("closed")
             self._send.send((tag, job, level, settings, int(seed)))
             deadline = time.monotonic() + guard_s
             while True:
@@ -106,66 +157,55 @@ class RoutePlanner:
             raise SolverError(f"route planner (OMPL) failed: {payload}")
         return payload
 
-    def close(self) -> None:
-        # An explicit stop: other processes forked meanwhile may hold copies of the query pipe, so the
-        # zygote would not see its end.
-        if getattr(self, "_proc", None) is not None and os.getpid() == self._pid_owner:
-            try:
-                self._send.send(None)
-            except (OSError, BrokenPipeError, ValueError):
-                pass
-        for conn in (getattr(self, "_send", None), getattr(self, "_recv", None)):
+    def close_connections(self) -> None:
+        for name in ("_send", "_recv"):
+            conn = getattr(self, name)
             if conn is not None:
                 try:
                     conn.close()
                 except OSError:
                     pass
-        proc = getattr(self, "_proc", None)
-        if proc is None or os.getpid() != self._pid_owner:
-            return
-        if isinstance(proc, subprocess.Popen):
-            try:
-                proc.wait(timeout=5.0)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+                setattr(self, name, None)
+
+    def close(self) -> None:
+        """Stop the zygote (from the process that started it; elsewhere only this channel is closed)."""
+        if self._zygote.alive():
+            self._zygote.stop()
         else:
-            proc.join(timeout=5.0)
-            if proc.is_alive():
-                proc.kill()
-                proc.join()
-        self._proc = None
+            self.close_connections()
 
 
 def zygotes(n: int) -> list[RoutePlanner]:
-    """``n`` zygotes owned by this process, started when missing.
+    """``n`` channels to a zygote owned by this process, started (with at least ``n`` channels) when missing.
 
     A process pool's workers are forked after this call and each takes one
     (:func:`assign`), so that no worker pays OMPL's import.
     """
     with _LOCK:
-        _POOL[:] = [z for z in _POOL if z.alive()]
-        while len(_POOL) < n:
-            z = RoutePlanner()
-            atexit.register(z.close)
-            _POOL.append(z)
+        live = [h for h in _POOL if h.alive()]
+        if len(live) < n:
+            for h in _POOL:
+                h.close()
+            z = _Zygote(max(n, 1))
+            atexit.register(z.stop)
+            live = list(z.handles)
+        _POOL[:] = live
         return _POOL[:n]
 
 
 def close_all() -> None:
-    """Stop every zygote this process started (a build does this when it ends)."""
+    """Stop the zygote this process started (a build does this when it ends)."""
     with _LOCK:
-        for z in _POOL:
-            if z.alive():
-                z.close()
+        for h in _POOL:
+            h.close()
         _POOL.clear()
 
 
 class started:
-    """``with started(n):`` -- ``n`` zygotes run for the duration of the block, then stop.
+    """``with started(n):`` -- a zygote with ``n`` channels runs for the duration of the block, then stops.
 
-    A build starts them first, so that their OMPL imports overlap its own set-up,
-    and stops them when it ends, so that no planner process outlives it.
+    A build starts it first, so that its OMPL import overlaps the build's own
+    set-up, and stops it when it ends, so that no planner process outlives it.
     """
 
     def __init__(self, n: int) -> None:
@@ -179,75 +219,71 @@ class started:
 
 
 def assign(z: RoutePlanner) -> None:
-    """Make ``z`` (a zygote of the parent, inherited by fork) this worker process's planner."""
+    """Make ``z`` (a channel of the parent's zygote, inherited by fork) this worker process's planner."""
     global _ASSIGNED
     _ASSIGNED = (os.getpid(), z)
 
 
 def planner() -> RoutePlanner:
-    """This process's planner: the zygote assigned to this pool worker, else this process's first zygote
-    (started at the first call, stopped at exit)."""
+    """This process's planner: the channel assigned to this pool worker, else this process's first channel
+    (the zygote started at the first call, stopped at exit)."""
     if _ASSIGNED is not None and _ASSIGNED[0] == os.getpid():
         return _ASSIGNED[1]
     return zygotes(1)[0]
 
 
-def _zygote(recv: Connection, send: Connection) -> None:  # pragma: no cover - runs in the zygote
-    """Import OMPL, then fork one child per query; ends when the query pipe closes."""
+def _zygote(recvs: "list[Connection]", sends: "list[Connection]") -> None:  # pragma: no cover - the zygote
+    """Import OMPL, then fork one child per query, which answers on the query's own channel; ends on a stop
+    message or when every query pipe is closed."""
+    import signal
+
     try:
         from ompl import base, geometric, util  # noqa: F401 - imported once here, used by every child
     except BaseException as exc:  # noqa: BLE001
-        _drain_with_error(recv, send, f"{type(exc).__name__}: {exc}")
+        _drain_with_error(recvs, sends, f"{type(exc).__name__}: {exc}")
         return
     from .trajectory import plan_one
 
-    while True:
-        try:
-            msg = recv.recv()
-        except (EOFError, OSError):
-            return
-        if msg is None:  # stop
-            return
-        tag, job, level, settings, seed = msg
-        r, w = os.pipe()
+    signal.signal(signal.SIGCHLD, signal.SIG_IGN)  # the children are reaped by the kernel
+    for out, (tag, job, level, settings, seed) in _queries(recvs, sends):
         t0 = time.perf_counter()
-        pid = os.fork()
-        if pid == 0:
-            os.close(r)
-            out = Connection(w, readable=False)
-            try:
-                util.RNG.setSeed(seed)  # first random number of this child's life
-                util.setLogLevel(util.LOG_NONE)
-                result = ("ok", plan_one(base, geometric, job, settings, level))
-            except BaseException as exc:  # noqa: BLE001 - reported to the parent as one line
-                result = ("error", f"{type(exc).__name__}: {exc}")
-            try:
-                out.send(result)
-            finally:
-                os._exit(0)
-        os.close(w)
-        inp = Connection(r, writable=False)
+        if os.fork() != 0:
+            continue
         try:
-            status, payload = inp.recv()
-        except (EOFError, OSError):
-            status, payload = "error", "the planning child died"
-        inp.close()
-        os.waitpid(pid, 0)
-        if status == "ok":
-            payload = tuple(payload) + (time.perf_counter() - t0,)
+            util.RNG.setSeed(seed)  # first random number of this child's life
+            util.setLogLevel(util.LOG_NONE)
+            status, payload = "ok", tuple(plan_one(base, geometric, job, settings, level))
+            payload = payload + (time.perf_counter() - t0,)
+        except BaseException as exc:  # noqa: BLE001 - reported to the parent as one line
+            status, payload = "error", f"{type(exc).__name__}: {exc}"
         try:
-            send.send((tag, status, payload))
-        except (OSError, BrokenPipeError):
-            return
+            out.send((tag, status, payload))
+        finally:
+            os._exit(0)
 
 
-def _drain_with_error(recv: Connection, send: Connection, message: str) -> None:  # pragma: no cover
-    while True:
-        try:
-            msg = recv.recv()
-            if msg is None:
+def _queries(recvs: "list[Connection]", sends: "list[Connection]"):  # pragma: no cover - the zygote
+    """``(reply channel, query)`` for each query as it arrives on any channel, until a stop message or until
+    every query pipe is closed."""
+    from multiprocessing.connection import wait
+
+    open_ = list(recvs)
+    while open_:
+        for conn in wait(open_):
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                open_.remove(conn)
+                continue
+            if msg is None:  # stop
                 return
-            send.send((msg[0], "error", message))
+            yield sends[recvs.index(conn)], msg
+
+
+def _drain_with_error(recvs: "list[Connection]", sends: "list[Connection]", message: str) -> None:  # pragma: no cover
+    for out, msg in _queries(recvs, sends):
+        try:
+            out.send((msg[0], "error", message))
         except (EOFError, OSError):
             return
 
@@ -255,6 +291,6 @@ def _drain_with_error(recv: Connection, send: Connection, message: str) -> None:
 if __name__ == "__main__":  # pragma: no cover - the zygote of a daemonic process (module docstring)
     _out = os.dup(1)
     os.dup2(2, 1)  # a stray print of an imported module must not corrupt the result stream
-    _zygote(Connection(os.dup(0), writable=False), Connection(_out, readable=False))
+    _zygote([Connection(os.dup(0), writable=False)], [Connection(_out, readable=False)])
     sys.stdout.flush()
     os._exit(0)
