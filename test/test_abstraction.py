@@ -209,3 +209,56 @@ def test_cli_abstract_prints_the_table_and_writes_the_file(tmp_path, paper_abstr
     assert d["format"] == "ncs_ltl.abstraction/2" and len(d["transitions"]) == 12
     # Another process, the same seed: the same file as the one built in this process.
     assert out.read_bytes() == Path(paper_abstraction_path).read_bytes()
+
+
+def _box_gap(a: np.ndarray, b: np.ndarray) -> float:
+    """Euclidean distance between two boxes given as ``[[lo, hi], ...]`` (independent of the package)."""
+    gaps = [max(0.0, bl - ah, al - bh) for (al, ah), (bl, bh) in zip(a, b)]
+    return float(np.hypot(*gaps))
+
+
+def test_max_transition_steps_no_speed_meets_is_the_reason_of_each_pair(paper_scenario):
+    # Issue 8: a bound no speed of the automatic pace's grid meets is the reason, per pair.
+    raw = copy.deepcopy(paper_scenario.raw)
+    raw["abstraction"]["max_transition_steps"] = 10
+    ab = build_abstraction(scenario_from_dict(raw))
+    period = float(raw["dynamics"]["period"])
+    # The grid's fastest peak speed (PACE_GRID's top, 8 x base per second); every step moves the nominal by
+    # at most that, so from R_i to R_j it needs at least gap / speed steps, more than 10 for every pair.
+    from ncs_ltl.abstraction.build import PACE_GRID
+    from ncs_ltl.abstraction.trajectory import auto_speed
+
+    top = auto_speed(paper_scenario.model, paper_scenario.U, paper_scenario.abstraction.speed_fraction) \
+        * 2.0 ** (max(PACE_GRID) / 4.0)
+    boxes = {name: np.asarray(r["box"], dtype=float) for name, r in raw["regions"].items()}
+    pairs = [(i, j) for i in boxes for j in boxes if i != j]
+    for i, j in pairs:
+        t = ab.transitions[(i, j)]
+        assert _box_gap(boxes[i], boxes[j]) / top > 10
+        assert not t.exists and t.reason.startswith("max_transition_steps (10): at "), (i, j, t.reason)
+        needed = int(t.reason.rsplit("L = ", 1)[1].split()[0])
+        assert needed > 10 and needed >= _box_gap(boxes[i], boxes[j]) / top
+    assert all(ab.self_loops[r].exists for r in boxes)  # stays do not move: the bound spares them
+
+
+def test_max_transition_steps_keeps_the_transitions_that_meet_it(paper_scenario, paper_abstraction, tmp_path):
+    # A bound between the pairs' steps: what met it without the bound is still there (a faster speed is
+    # searched when the automatic pace's start is too long), nothing longer is, and the file certifies.
+    raw = copy.deepcopy(paper_scenario.raw)
+    raw["abstraction"]["max_transition_steps"] = 60
+    ab = build_abstraction(scenario_from_dict(raw))
+    kept = 0
+    for key, t in ab.transitions.items():
+        if key[0] == key[1]:
+            continue
+        free = paper_abstraction.transitions[key]
+        if t.exists:
+            kept += 1
+            assert t.L <= 60
+        else:
+            assert t.reason.startswith("max_transition_steps (60): "), (key, t.reason)
+        if free.exists and free.L <= 60:
+            assert t.exists, key
+    assert 0 < kept < 12
+    report = certify(save_abstraction(ab, tmp_path / "bounded.json"))
+    assert report.ok, report.format()

@@ -210,3 +210,12 @@ def test_computed_shape_must_contain_the_origin(di_doc, tmp_path):
     d = json.loads(json.dumps(di_doc))
     d["Z"]["b"][0] = -abs(d["Z"]["b"][0])
     assert "Z" in _failed(certify(_save(tmp_path, d))) or not certify(_save(tmp_path, d)).ok
+
+
+@pytest.mark.parametrize("factor", [1.5, 1 / 1.5])
+def test_a_stored_pace_that_does_not_give_L_fails(doc, tmp_path, factor):
+    # Issue 8: the speed stored per transition must be the one its tubes (their L, on its route) were built for.
+    t = _pair(doc, "R2", "R3")
+    assert t["nominal_speed"] > 0
+    t["nominal_speed"] *= factor
+    assert _failed(certify(_save(tmp_path, doc))) == {"R2->R3 pace"}

@@ -445,7 +445,7 @@ def _pace(scenario: Scenario, evaluate, checks: dict) -> tuple[_Attempt | None, 
     A hill climb on the grid (the sends of a transition fall as its nominal gets faster, until the vertex
     inputs have too little of U left to keep its tubes large, then rise; measured on the example, every pair
     has one minimum): from :data:`PACE_START`, faster while no worse, else slower while better; when the
-    start fails, slower until one works. A failed speed costs one nominal QP and at most two LPs; its
+    start fails, slower until one works (faster, when it needs more than ``max_transition_steps``). A failed speed costs one nominal QP and at most two LPs; its
     diagnosis (which bound the nominal breaks) is made only for the reason reported.
 
     The climb uses single tubes only; Remark 2's cover (several start samples, each with its own nominal
@@ -480,7 +480,17 @@ def _climb(n: int, start: int, evaluate: Callable[[int], _Attempt]) -> tuple[_At
 
     i = start
     cur: _Attempt | None = at(i)
-    if cur.samples is None:
+    if cur.samples is None and cur.reason.startswith("max_transition_steps"):  # type: ignore[union-attr]
+        cur = None
+        while i + 1 < n and cur is None:  # faster until one works (max_transition_steps: slower is longer)
+            i += 1
+            a = at(i)
+            if a.samples is not None:
+                cur = a
+            elif a.reason.startswith("no feasible nominal"):  # type: ignore[union-attr]
+                break  # faster needs more input still
+        step = 1
+    elif cur.samples is None:
         cur = None
         while i > 0 and cur is None:  # slower until one works (a slower speed that is too long stops it)
             i -= 1
