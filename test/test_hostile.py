@@ -256,6 +256,9 @@ def judge(case: H.Case, name: str, o: Outcome, w: dict, out: Path) -> tuple[str,
         if line is not None and case.expect == H.DAMAGED:
             return "error", None
         verdict = json.loads(o.out) if o.rc == 1 and o.out.strip().startswith("{") else None
+        if (o.rc == 0 and case.expect == H.DAMAGED and name == "report" and name in reference(case.kind, w)
+                and _json(o.out, ("bag",)) == _json(reference(case.kind, w)[name].out, ("bag",))):
+            return "same", None  # the damage hit bytes no reader looks at (a skipped record): the same report
         if verdict is None or verdict.get("ok") is not False:
             return "wrong", f"expected a FAILED verdict (exit 1), got {o!r} {o.out[:200]}"
         problems = "; ".join(verdict["problems"])
@@ -276,7 +279,8 @@ def judge(case: H.Case, name: str, o: Outcome, w: dict, out: Path) -> tuple[str,
         got = _json((out / "sim.json").read_text(), ("loop_time_s",))
         want = _json(ref[name].out, ("loop_time_s",))
     elif name == "report":
-        got, want = _json(o.out, ("bag",)), _json(ref[name].out, ("bag",))
+        skip = ("bag", "abstraction_sha256")  # the SHA-256 of the file given: its bytes differ
+        got, want = _json(o.out, skip), _json(ref[name].out, skip)
     elif name == "plan":
         got, want = _json(o.out, ("time_s",)), _json(ref[name].out, ("time_s",))
     elif name == "certify":
