@@ -199,9 +199,13 @@ def test_trace_check_catches_a_visit_to_another_region(paper_scenario, paper_abs
     ok = verify_run(sc, ab, pl, PAPER_FORMULAS["phi3"], good_run.states)
     assert ok.ok and ok.trace == ("R2", "R3", "R4")
     X = good_run.states.copy()
-    X[100] = sc.region("R1").polytope.chebyshev[0]  # a detour through R1 on the way to R3
+    # a detour through R1 on the way to R3: a step between leaving R2 and entering R3 (the pace sets when)
+    in_r2, in_r3 = (np.asarray(sc.region(n).polytope.contains(X)) for n in ("R2", "R3"))
+    k = (int(np.argmax(~in_r2)) + int(np.argmax(in_r3))) // 2
+    assert not in_r2[k] and not in_r3[:k + 1].any()
+    X[k] = sc.region("R1").polytope.chebyshev[0]
     bad = verify_run(sc, ab, pl, PAPER_FORMULAS["phi3"], X)
-    assert not bad.trace_consistent and "letter 1" in bad.trace_problem and 100 in bad.tube_exit_steps
+    assert not bad.trace_consistent and "letter 1" in bad.trace_problem and k in bad.tube_exit_steps
     assert bad.trace == ("R2", "R1", "R3", "R4") and not bad.ok
 
 
