@@ -46,7 +46,7 @@ def cvxpy_problem1(tp: TubeProblem, solver: str | None):
     """Problem 1 written the straightforward way: one cvxpy constraint per step and vertex."""
     import cvxpy as cp
 
-    L, (p, n), m = tp.L, tp.Zv.shape, tp.B.shape[1]
+    L, p, m = tp.L, tp.Zv.shape[0], tp.B.shape[1]
     eps = cp.Variable(L + 1)
     u = cp.Variable((L * p, m))
     cons = [eps >= 0, eps <= tp.eps_bar]

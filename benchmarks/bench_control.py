@@ -41,15 +41,16 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # the working tree, not an installed copy
 
 from ncs_ltl.abstraction.system import load_abstraction  # noqa: E402
-from ncs_ltl.config import load_scenario
-from ncs_ltl.control import SelfTriggeredController
-from ncs_ltl.planning import plan as make_plan
-from ncs_ltl.simulation import PAPER_FORMULAS, max_silent_steps, simulate, transmission_lower_bound
+from ncs_ltl.config import load_scenario  # noqa: E402
+from ncs_ltl.control import SelfTriggeredController  # noqa: E402
+from ncs_ltl.planning import plan as make_plan  # noqa: E402
+from ncs_ltl.simulation import PAPER_FORMULAS, max_silent_steps, simulate, transmission_lower_bound  # noqa: E402
 
 
 def _spread(v) -> str:
     v = sorted(int(a) for a in v)
     return str(v[0]) if v[0] == v[-1] else f"{v[0]}/{int(np.median(v))}/{v[-1]}"
+
 
 def _packet_times(ctrl: SelfTriggeredController, queries: list[tuple[int, np.ndarray]], repeat: int) -> np.ndarray:
     """Per-query best-of-``repeat`` time of ``ctrl.packet`` (seconds)."""

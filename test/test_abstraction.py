@@ -222,8 +222,7 @@ def test_max_transition_steps_no_speed_meets_is_the_reason_of_each_pair(paper_sc
     raw = copy.deepcopy(paper_scenario.raw)
     raw["abstraction"]["max_transition_steps"] = 10
     ab = build_abstraction(scenario_from_dict(raw))
-    period = float(raw["dynamics"]["period"])
-    # The grid's fastest peak speed (PACE_GRID's top, 8 x base per second); every step moves the nominal by
+    # The grid's fastest peak speed (PACE_GRID's top, in state units per step); every step moves the nominal by
     # at most that, so from R_i to R_j it needs at least gap / speed steps, more than 10 for every pair.
     from ncs_ltl.abstraction.build import PACE_GRID
     from ncs_ltl.abstraction.trajectory import auto_speed

@@ -445,7 +445,8 @@ def _pace(scenario: Scenario, evaluate, checks: dict) -> tuple[_Attempt | None, 
     A hill climb on the grid (the sends of a transition fall as its nominal gets faster, until the vertex
     inputs have too little of U left to keep its tubes large, then rise; measured on the example, every pair
     has one minimum): from :data:`PACE_START`, faster while no worse, else slower while better; when the
-    start fails, slower until one works (faster, when it needs more than ``max_transition_steps``). A failed speed costs one nominal QP and at most two LPs; its
+    start fails, slower until one works (faster, when it needs more than ``max_transition_steps``).
+    A failed speed costs one nominal QP and at most two LPs; its
     diagnosis (which bound the nominal breaks) is made only for the reason reported.
 
     The climb uses single tubes only; Remark 2's cover (several start samples, each with its own nominal
@@ -532,6 +533,7 @@ def _pace_failure(scenario: Scenario, seen: dict[int, _Attempt], speeds: list[fl
     why = f"max_transition_steps ({bound}): slower than {_user_speed(scenario, slowest):.3g} the transition " \
           f"needs more steps, and at the speeds that meet it: {worst.reason}"
     return dataclasses.replace(worst, reason=why)
+
 
 @dataclass(frozen=True, eq=False)
 class _SampleResult:

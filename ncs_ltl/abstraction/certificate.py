@@ -566,7 +566,8 @@ def _check_costs(trans, loops, names, A, W, Z, stays, horizon, add) -> None:
 
     ``fit_l`` = the largest ``j <= H`` such that ``W_j`` fits, centred at the best point, in tube ``l`` of
     some start sample (at least 1); a transition's cost is the fewest sends at its steps ``0 .. L-1`` given
-    a send at step 0 and one at ``L``; a self-loop's is ``1 / l`` for the longest such silence ``l`` in its stay set (the region or an inner set).
+    a send at step 0 and one at ``L``; a self-loop's is ``1 / l`` for the longest such silence ``l`` in its
+    stay set (the region or an inner set).
     The stored value must lie between the results with the fit test relaxed and tightened by ``COST_TOL``
     (the builder's LPs are solved to about that tolerance).
     """
@@ -638,7 +639,7 @@ def _check_pace(trans, names, raw, add) -> None:
         ok = v > 0 and lo <= L <= hi and (not bound or L <= bound)
         add(f"{src}->{dst} pace", ok, f"L = {L} is what nominal_speed {t['nominal_speed']:.6g} gives on its route "
             f"(recomputed {lo}" + ("" if lo == hi else f"..{hi}") + ")" + (f", at most max_transition_steps {bound}"
-                                                                         if bound else ""))
+                                                                           if bound else ""))
 
 
 #: Slack of the recomputed fit test (state units), both ways.

@@ -152,7 +152,8 @@ def attach_costs(scenario, transitions: dict, loops: dict) -> tuple[dict, dict]:
     """The build's transitions and self-loops with ``transmissions_lower_bound`` filled in.
 
     Transitions: :func:`transition_lower_bound` on their tubes; missing ones
-    get None. Self-loops: ``1 / region_silence`` of the stay set (the region, or its inner set) (sends per step of the stay);
+    get None. Self-loops: ``1 / region_silence`` of the stay set (the region,
+    or its inner set) (sends per step of the stay);
     missing ones get None. ``H`` is ``scenario.horizon``.
     """
     H = int(scenario.horizon)

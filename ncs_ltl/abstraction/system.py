@@ -64,8 +64,9 @@ files written from hand-built abstractions without a stored shape.
 
 Format history: ``/1`` had no ``"Z"`` entry, no ``center``/``eps`` in
 self-loops (every stay set was its region) and no stored transmission costs;
-such files are refused (rebuild them with ``ncs-ltl abstract``). ``/2`` adds ``"Z"`` (object with ``"H"``: list of q lists
-of n floats, ``"b"``: list of q floats, every ``b > 0``) and, per self-loop,
+such files are refused (rebuild them with ``ncs-ltl abstract``). ``/2`` adds
+``"Z"`` (object with ``"H"``: list of q lists of n floats, ``"b"``: list of q
+floats, every ``b > 0``) and, per self-loop,
 ``"center"`` (null or list of n floats) and ``"eps"`` (null or float > 0), both
 null or both given.
 

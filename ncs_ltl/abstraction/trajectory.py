@@ -366,6 +366,7 @@ def grid_route(job: RouteJob, level: int, grid: "ClearanceGrid", keep: Sequence[
     coords = np.stack(np.unravel_index(idx, shape), axis=1)
     pos = grid.lo + coords * grid.step
     # Nearest usable cells to start and goal whose connecting segment is exactly clear.
+
     def anchor(x: FloatArray) -> int | None:
         order = np.argsort(np.linalg.norm(pos - x, axis=1), kind="stable")[:64]
         for k in order:
@@ -610,7 +611,8 @@ def nominal_trajectory(
     # Dynamics, rows k n + a: x_{k+1} - A x_k - B u_k = 0.
     k_, a_ = np.divmod(np.arange(L * n), n)
     coo.add(k_ * n + a_, (k_ + 1) * n + a_, np.ones(L * n))
-    coo.add(np.repeat(k_ * n + a_, n), (k_[:, None] * n + np.arange(n)[None, :]).reshape(-1), -np.tile(A.reshape(-1), L))
+    coo.add(np.repeat(k_ * n + a_, n), (k_[:, None] * n + np.arange(n)[None, :]).reshape(-1),
+            -np.tile(A.reshape(-1), L))
     coo.add(np.repeat(k_ * n + a_, m), nx + (k_[:, None] * m + np.arange(m)[None, :]).reshape(-1),
             -np.tile(B.reshape(-1), L))
     # Endpoints x_0 = start, x_L = goal.
@@ -639,7 +641,8 @@ def nominal_trajectory(
         c_hi = (ref[inner] @ Hz.T + corridor * clear[inner, None]).reshape(-1)
     if L > 2 * END_STEPS and corridor != np.inf:
         for end, (k0, k1) in (("start", (0, END_STEPS)), ("goal", (L - END_STEPS, L))):
-            if end in ends and not _end_feasible(A, B, U, speed_fraction, L, k0, k1, start if k0 == 0 else goal, A_cx, c_hi):
+            point = start if k0 == 0 else goal
+            if end in ends and not _end_feasible(A, B, U, speed_fraction, L, k0, k1, point, A_cx, c_hi):
                 if report is not None:
                     report["end"] = end
                 return None
@@ -748,7 +751,8 @@ def _end_feasible(A: FloatArray, B: FloatArray, U: Polytope, f: float, L: int, k
     coo = _Coo()
     k_, a_ = np.divmod(np.arange(K * n), n)  # rows k n + a: x_{k+1} - A x_k - B u_k = 0 (local steps)
     coo.add(k_ * n + a_, (k_ + 1) * n + a_, np.ones(K * n))
-    coo.add(np.repeat(k_ * n + a_, n), (k_[:, None] * n + np.arange(n)[None, :]).reshape(-1), -np.tile(A.reshape(-1), K))
+    coo.add(np.repeat(k_ * n + a_, n), (k_[:, None] * n + np.arange(n)[None, :]).reshape(-1),
+            -np.tile(A.reshape(-1), K))
     coo.add(np.repeat(k_ * n + a_, m), nx + (k_[:, None] * m + np.arange(m)[None, :]).reshape(-1),
             -np.tile(B.reshape(-1), K))
     at = 0 if k0 == 0 else K
@@ -767,6 +771,8 @@ def _end_feasible(A: FloatArray, B: FloatArray, U: Polytope, f: float, L: int, k
     lo = np.concatenate([np.zeros(K * n), fixed, np.full(K * ku + keep.size, -np.inf)])
     hi = np.concatenate([np.zeros(K * n), fixed, np.tile(f * U.b, K), c_hi[keep]])
     return feasible(A_all, lo, hi) is not False
+
+
 #: Steps of the coarse relaxation of the nominal's feasibility (about this many coarse steps).
 COARSE_STEPS = 40
 

@@ -128,7 +128,7 @@ class _Assembled:
     """
 
     def __init__(self, tp: TubeProblem) -> None:
-        L, (p, n), q, m = tp.L, tp.Zv.shape, tp.Hz.shape[0], tp.B.shape[1]
+        L, p, q, m = tp.L, tp.Zv.shape[0], tp.Hz.shape[0], tp.B.shape[1]
         self.L, self.p, self.m = L, p, m
         self.n_eps, self.n_u = L + 1, L * p * m
         n_var = self.n_eps + self.n_u + L
