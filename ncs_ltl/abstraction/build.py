@@ -351,9 +351,11 @@ def analyse_pair(scenario_or_raw: Scenario | dict, i: int, j: int,
 
 def analyse_pairs(scenario_or_raw: Scenario | dict, i: int, j: int, directions: Sequence[tuple[int, int]],
                   terminals: Sequence[tuple[np.ndarray, np.ndarray] | None]) -> list[Transition]:
-    """:func:`analyse_pair` for the given directions of the unordered pair ``{i, j}`` (``(i, j)``, ``(j, i)``
-    or both), sharing its routes; ``terminals[k]`` is the stay set of the target of ``directions[k]``.
-    The unit of work of every engine."""
+    """:func:`analyse_pair` for the given directions of the unordered pair ``{i, j}``, sharing its routes.
+
+    The directions are ``(i, j)``, ``(j, i)`` or both; ``terminals[k]`` is the stay set of the target of
+    ``directions[k]``. The unit of work of every engine.
+    """
     ctx = pair_context(scenario_or_raw)
     routes = PairRoutes(ctx.scenario, ctx, i, j)
     return [analyse_pair(ctx.scenario, a, b, term, routes) for (a, b), term in zip(directions, terminals)]
@@ -371,8 +373,11 @@ def _own_route(sc: Scenario, ctx: PairContext, i: int, j: int) -> Route | None:
 
 
 def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> Route:
-    """The route at one clearance level: the straight segment when it keeps the clearance, else OMPL
-    (seeded per pair and level), else the grid search (module docstring)."""
+    """The route at one clearance level: the straight segment, else OMPL, else the grid search.
+
+    The straight segment when it keeps the clearance, else OMPL (seeded per pair and level), else the grid
+    search (module docstring).
+    """
     s = sc.abstraction
     c = float(job.clearances[level])
     if straight_clear(job, level):  # what a planner and its simplifier end with in open space
@@ -391,8 +396,11 @@ def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> R
 
 def _analyse_pair(scenario: Scenario, ctx: PairContext, Ri: Region, Rj: Region, free: FreeSpace, route: Route,
                   target: Polytope, inner: bool) -> Transition:
-    """Nominal, tubes and checks along one route: at the given speed (slowed down when the tubes fail), or,
-    with the automatic pace, at the speed that needs the fewest sends (:func:`_pace`)."""
+    """Nominal, tubes and checks along one route, at the given speed or with the automatic pace.
+
+    At the given speed (slowed down when the tubes fail), or, with the automatic pace, at the speed that
+    needs the fewest sends (:func:`_pace`).
+    """
     checks: dict = {
         "route_clearance": route.clearance,
         "route_planner": route.planner,
@@ -725,8 +733,10 @@ _HOLDABLE: dict[tuple, bool] = {}
 
 
 def _holdable(scenario: Scenario, c: np.ndarray) -> bool:
-    """Whether some input in ``speed_fraction * U`` holds the state at ``c``: ``(I - A) c = B u`` (one small LP,
-    remembered per scenario and point: the ends of every route are the regions' centres)."""
+    """Whether some input in ``speed_fraction * U`` holds the state at ``c``: ``(I - A) c = B u``.
+
+    One small LP, remembered per scenario and point: the ends of every route are the regions' centres.
+    """
     from .highs import feasible
 
     key = (scenario.digest, np.asarray(c, dtype=float).tobytes())

@@ -193,8 +193,11 @@ def _poly(spec: Any, n: int) -> _Poly:
 
 
 def _tube_shape(spec: Any, stored: Any, n: int, add) -> _Poly:
-    """Z: from the scenario's polytope (and the stored one must equal it), or, for a shape the builder
-    computed (``auto``, ``{lqr: ...}``), the stored H-representation with its own vertices."""
+    """Z: from the scenario's polytope, or the stored one for a shape the builder computed.
+
+    From the scenario's polytope (and the stored one must equal it), or, for a shape the builder computed
+    (``auto``, ``{lqr: ...}``), the stored H-representation with its own vertices.
+    """
     computed = spec == "auto" or (isinstance(spec, dict) and "lqr" in spec)
     if stored is not None:
         H = np.asarray(stored["H"], dtype=float).reshape(-1, n)
@@ -527,8 +530,11 @@ def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, region
 
 # ---------------------------------------------------------------- stored transmission costs (abstraction/costs.py)
 def _centred_fit(H: np.ndarray, s: np.ndarray) -> float:
-    """``min_y max_i (H_i y + s_i)``, numpy only: by LP duality the largest ``lam . s`` over the vertices of
-    ``{lam >= 0, sum lam = 1, H^T lam = 0}``, enumerated as bases of n + 1 rows (the builder solves the LP)."""
+    """``min_y max_i (H_i y + s_i)``, numpy only, by LP duality.
+
+    The largest ``lam . s`` over the vertices of ``{lam >= 0, sum lam = 1, H^T lam = 0}``, enumerated as
+    bases of n + 1 rows (the builder solves the LP).
+    """
     k, n = H.shape
     M = np.vstack([H.T, np.ones((1, k))])
     rhs = np.zeros(n + 1)

@@ -9,7 +9,7 @@ own query and seed alone, never on which other routes the same process planned
 route is planned in its own child process:
 
 - the **zygote** is a process that imports OMPL and draws no random number;
-- for each query it ``os.fork()``\\ s a child, which sets the seed of that route
+- for each query it forks (``os.fork()``) a child, which sets the seed of that route
   (derived from the scenario's seed and the pair, :func:`route_seed`), plans
   (:func:`~ncs_ltl.abstraction.trajectory.plan_one`), sends the waypoints back
   and leaves through ``os._exit`` (so the nanobind reference-leak report of an
@@ -134,8 +134,11 @@ class RoutePlanner:
         self._send.send(msg)
 
     def plan(self, job: Any, level: int, settings: Any, seed: int, guard_s: float) -> tuple:
-        """``plan_one(job, settings, level)`` in a fresh child seeded with ``seed``: ``(waypoints, clearance,
-        iterations, time_s)``. Raises :class:`SolverError` when the planner does not answer within ``guard_s``."""
+        """``plan_one(job, settings, level)`` in a fresh child seeded with ``seed``.
+
+        Returns ``(waypoints, clearance, iterations, time_s)``. Raises :class:`SolverError` when the planner
+        does not answer within ``guard_s``.
+        """
         self._count += 1
         tag = (os.getpid(), self._count)  # a reply left over by a process that died mid-query is skipped
         try:
@@ -225,16 +228,21 @@ def assign(z: RoutePlanner) -> None:
 
 
 def planner() -> RoutePlanner:
-    """This process's planner: the channel assigned to this pool worker, else this process's first channel
-    (the zygote started at the first call, stopped at exit)."""
+    """The planner of the calling process.
+
+    The channel assigned to this pool worker, else this process's first channel (the zygote started at the
+    first call, stopped at exit).
+    """
     if _ASSIGNED is not None and _ASSIGNED[0] == os.getpid():
         return _ASSIGNED[1]
     return zygotes(1)[0]
 
 
 def _zygote(recvs: "list[Connection]", sends: "list[Connection]") -> None:  # pragma: no cover - the zygote
-    """Import OMPL, then fork one child per query, which answers on the query's own channel; ends on a stop
-    message or when every query pipe is closed."""
+    """Import OMPL, then fork one child per query, which answers on the query's own channel.
+
+    Ends on a stop message or when every query pipe is closed.
+    """
     import signal
 
     try:
@@ -263,8 +271,10 @@ def _zygote(recvs: "list[Connection]", sends: "list[Connection]") -> None:  # pr
 
 
 def _queries(recvs: "list[Connection]", sends: "list[Connection]"):  # pragma: no cover - the zygote
-    """``(reply channel, query)`` for each query as it arrives on any channel, until a stop message or until
-    every query pipe is closed."""
+    """``(reply channel, query)`` for each query as it arrives on any channel.
+
+    Until a stop message or until every query pipe is closed.
+    """
     from multiprocessing.connection import wait
 
     open_ = list(recvs)

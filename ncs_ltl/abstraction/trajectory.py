@@ -737,8 +737,10 @@ END_STEPS = 30
 
 def _end_feasible(A: FloatArray, B: FloatArray, U: Polytope, f: float, L: int, k0: int, k1: int,
                   fixed: FloatArray, corridor: sparse.csr_matrix, c_hi: FloatArray) -> bool:
-    """Whether the steps ``k0 .. k1`` of the nominal alone (the start fixed when ``k0 = 0``, else the goal at
-    ``k1 = L``) admit states and inputs in ``f U`` within the corridor rows of those steps.
+    """Whether the steps ``k0 .. k1`` of the nominal alone admit states and inputs in ``f U`` in the corridor.
+
+    The start is fixed when ``k0 = 0``, else the goal at ``k1 = L``; the corridor rows are those of the
+    steps ``k0 .. k1``.
 
     A relaxation (the other steps' constraints dropped): False proves the whole
     nominal infeasible. On the 16-region map it decides most infeasible pairs,
