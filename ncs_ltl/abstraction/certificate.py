@@ -193,8 +193,11 @@ def _poly(spec: Any, n: int) -> _Poly:
 
 
 def _tube_shape(spec: Any, stored: Any, n: int, add) -> _Poly:
-    """Z: from the scenario's polytope (and the stored one must equal it), or, for a shape the builder
-    computed (``auto``, ``{lqr: ...}``), the stored H-representation with its own vertices."""
+    """Z: from the scenario's polytope, or the stored one for a shape the builder computed.
+
+    From the scenario's polytope (and the stored one must equal it), or, for a shape the builder computed
+    (``auto``, ``{lqr: ...}``), the stored H-representation with its own vertices.
+    """
     computed = spec == "auto" or (isinstance(spec, dict) and "lqr" in spec)
     if stored is not None:
         H = np.asarray(stored["H"], dtype=float).reshape(-1, n)
@@ -423,6 +426,7 @@ def _certify_dict(d: dict, checks: list[CheckResult]) -> None:
                 f"A v + B u_v in {what} - W for every vertex (worst slack {worst:.3g})")
 
     _check_costs(trans, loops, names, A, W, Z, stays, int(raw.get("horizon", 10)), add)  # costs.py's field
+    _check_pace(trans, names, raw, add)
 
 
 def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, regions, src, dst, axes, add,
@@ -526,8 +530,11 @@ def _check_transition(label, t, A, B, Hz, hW, Z, Zv, U, outer, obstacles, region
 
 # ---------------------------------------------------------------- stored transmission costs (abstraction/costs.py)
 def _centred_fit(H: np.ndarray, s: np.ndarray) -> float:
-    """``min_y max_i (H_i y + s_i)``, numpy only: by LP duality the largest ``lam . s`` over the vertices of
-    ``{lam >= 0, sum lam = 1, H^T lam = 0}``, enumerated as bases of n + 1 rows (the builder solves the LP)."""
+    """``min_y max_i (H_i y + s_i)``, numpy only, by LP duality.
+
+    The largest ``lam . s`` over the vertices of ``{lam >= 0, sum lam = 1, H^T lam = 0}``, enumerated as
+    bases of n + 1 rows (the builder solves the LP).
+    """
     k, n = H.shape
     M = np.vstack([H.T, np.ones((1, k))])
     rhs = np.zeros(n + 1)
@@ -565,7 +572,8 @@ def _check_costs(trans, loops, names, A, W, Z, stays, horizon, add) -> None:
 
     ``fit_l`` = the largest ``j <= H`` such that ``W_j`` fits, centred at the best point, in tube ``l`` of
     some start sample (at least 1); a transition's cost is the fewest sends at its steps ``0 .. L-1`` given
-    a send at step 0 and one at ``L``; a self-loop's is ``1 / l`` for the longest such silence ``l`` in its stay set (the region or an inner set).
+    a send at step 0 and one at ``L``; a self-loop's is ``1 / l`` for the longest such silence ``l`` in its
+    stay set (the region or an inner set).
     The stored value must lie between the results with the fit test relaxed and tightened by ``COST_TOL``
     (the builder's LPs are solved to about that tolerance).
     """
@@ -611,6 +619,33 @@ def _check_costs(trans, loops, names, A, W, Z, stays, horizon, add) -> None:
         ok = stored is not None and got[0] - 1e-12 <= float(stored) <= got[1] + 1e-12
         add(f"{name}->{name} cost", ok, f"transmissions_lower_bound {stored} = 1 / the longest silence in {name} "
             f"(H = {horizon}), recomputed {got[0]:.6g}")
+
+
+def _check_pace(trans, names, raw, add) -> None:
+    """Each stored ``nominal_speed`` gives the stored ``L``, and ``L`` keeps ``max_transition_steps``.
+
+    ``L = max(2, ceil(|route| / ((1 - 0.2) v)))`` with ``|route|`` the Euclidean length of a sample's route
+    (the nominal's trapezoidal profile ramps over a fifth of the steps at each end), the largest over the
+    samples, ``v`` the speed per step (per second times the period). Which speed the build chose is not
+    re-derived here; that the speed stored is the one the tubes were built for is.
+    """
+    dyn = raw["dynamics"]
+    period = float(dyn.get("period", 0.0)) if "continuous" in dyn else 0.0
+    bound = int((raw.get("abstraction") or {}).get("max_transition_steps", 0))
+    for (src, dst), t in sorted(trans.items(), key=lambda kv: (names.index(kv[0][0]), names.index(kv[0][1]))):
+        if not t["exists"] or t.get("nominal_speed") is None:
+            continue
+        v = float(t["nominal_speed"]) * (period if period > 0 else 1.0)
+        L = int(t["L"])
+        lo = hi = 2
+        for smp in t["samples"]:
+            r = np.asarray(smp["route"], dtype=float)
+            x = float(np.linalg.norm(np.diff(r, axis=0), axis=1).sum()) / (0.8 * v) if v > 0 else np.inf
+            lo, hi = max(lo, int(np.ceil(x - 1e-9))), max(hi, int(np.ceil(x + 1e-9)))
+        ok = v > 0 and lo <= L <= hi and (not bound or L <= bound)
+        add(f"{src}->{dst} pace", ok, f"L = {L} is what nominal_speed {t['nominal_speed']:.6g} gives on its route "
+            f"(recomputed {lo}" + ("" if lo == hi else f"..{hi}") + ")" + (f", at most max_transition_steps {bound}"
+                                                                           if bound else ""))
 
 
 #: Slack of the recomputed fit test (state units), both ways.
