@@ -236,8 +236,11 @@ def _copy_with(src: Path, dst: Path, extra: list[tuple[str, bytes]]) -> None:
 
 def test_strangers_on_the_viz_topics_neither_crash_nor_draw_into_the_report(run_bag, tmp_path, capsys,
                                                                             paper_scenario):
-    """Garbage bytes, an unbound scene, another controller's scene, unbound and foreign transmission markers and
-    a path that is not the plant's, all after the run's own: the report still draws the run's own markers."""
+    """The report still draws the run's own markers when strangers wrote after them.
+
+    Garbage bytes, an unbound scene, another controller's scene, unbound and
+    foreign transmission markers and a path that is not the plant's.
+    """
     from ncs_ltl.ros import viz as V
     from ncs_ltl.scene import workspace_scene
 

@@ -720,7 +720,7 @@ _TEXT_SENTINEL = b"\x7f"
 
 
 class CdrTemplate:
-    """The CDR bytes of one message layout, encoded once by mcap_ros2, whose fixed-size fields are then written in place.
+    """The CDR bytes of one message layout, encoded once by mcap_ros2, fixed-size fields then written in place.
 
     Why by hand: a plant publishes some of these messages every step, and the
     generic ways cost 100 to 400 us each (mcap_ros2's encoder is pure Python;
@@ -740,7 +740,7 @@ class CdrTemplate:
         The message as a dict (the builders of this module), the sentinels in place.
     fields : mapping
         Name -> ``(struct format, sentinel)``: ``("iI", (sec, nanosec))`` for a stamp,
-        ``("3d", (x, y, z))`` for a point, ``("5s", b"\\x7f" * 5)`` for a 5-byte text.
+        ``("3d", (x, y, z))`` for a point, ``("5s", _TEXT_SENTINEL * 5)`` for a 5-byte text.
     """
 
     __slots__ = ("raw", "fields")
@@ -890,7 +890,8 @@ class RunEvents:
             s = _sentinel_doubles(3 * q)
             data = trajectory_marker(_S_ID, np.zeros((q, 2)), 0, tag=self.tag)
             data["points"] = [{"x": s[3 * i], "y": s[3 * i + 1], "z": s[3 * i + 2]} for i in range(q)]
-            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "id": ("i", _S_ID), "points": (f"{3 * q}d", s)})
+            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "id": ("i", _S_ID),
+                                                   "points": (f"{3 * q}d", s)})
 
         coords = tuple(v for row in P for v in _xyz(point(row, "trajectory")))
         return self._template(("trajectory", q), make).render(stamp=_split(t_ns), id=int(chunk), points=coords)
@@ -951,8 +952,11 @@ class RunEvents:
         return out
 
     def finish(self, k: int) -> list[Event]:
-        """At the end of a run that stopped before its last step (a plant that gave up): the last chunk and the
-        path so far, as :meth:`step` gives them at a last step (nothing when that step was already ``last``)."""
+        """The last chunk and the path so far, at the end of a run that stopped before its last step.
+
+        As :meth:`step` gives them at a last step (a plant that gave up); nothing
+        when that step was already ``last``.
+        """
         if self.ended or not self.points:
             return []
         return self._count(self._chunk_and_path(len(self.points) - 1, True))
