@@ -11,10 +11,13 @@
     # scenario file to check the abstraction against ('' = the one stored in it) [read-only once the node
     # runs]
     scenario: ""
-    # LTL formula (Spot syntax) to plan for, or phi1/phi2/phi3 [not empty; read-only once the node runs]
+    # LTL formula (Spot syntax) to plan for, or phi1/phi2/phi3; set while the run goes on, a task switch:
+    # re-planned from the region the robot is heading to, or refused with the reason [not empty; can change at
+    # run time]
     formula: "G(F p1 & F p2 & F p3 & F p4)"
-    # plan file (JSON with prefix and cycle, as 'ncs-ltl plan --json' prints); '' = plan the formula
-    # [read-only once the node runs]
+    # plan file (JSON with prefix and cycle, as 'ncs-ltl plan --json' prints); '' = plan the formula; set
+    # while the run goes on, a switch to that plan (it must start in the region the robot is heading to) [can
+    # change at run time]
     plan: ""
     # prediction horizon H (0 = the scenario's; 1 = periodic) [in [0, 200]; read-only once the node runs]
     horizon: 0
@@ -31,6 +34,9 @@
     # join a run already under way (a controller restarted mid-run), not a waiting plant [read-only once the
     # node runs]
     resume: false
+    # with resume: the run's task switches so far, from its bag (the recorder's folder or .mcap) or a JSON
+    # list of switch records; '' = the bag the run's recorder announced [read-only once the node runs]
+    switch_history: ""
     # pair only with the plant of this run ('' = the first plant that fits) [read-only once the node runs]
     run_id: ""
     # shared key file: authenticate every state, packet and announcement (HMAC-SHA256); '' = no authentication

@@ -494,6 +494,47 @@ class SwitchingController:
         self._append(rec)
         return rec
 
+    def refuse(self, formula: Any, reason: str, step: int | None = None) -> SwitchRecord:
+        """Record a request refused before it reached the planner (a plan file that cannot be read, say).
+
+        It is numbered and kept in :attr:`history` like the refusals of
+        :meth:`request`, and changes nothing (every packet stays as without it).
+        """
+        c = self.next_step if step is None else self._check_step(step)
+        if c < self.next_step:
+            raise ControlError(f"step: a request at step {c} is in the past (the next communication step is "
+                               f"{self.next_step})")
+        active = self._active[self._segment_index_at(c)]
+        rec = SwitchRecord(len(self._records), " ".join(str(formula).split()), c, False,
+                           reason=" ".join(str(reason).split()) or "refused",
+                           start=active.heading(c - active.segment.step))
+        self._append(rec)
+        return rec
+
+    def restore(self, history: Sequence[SwitchRecord | Mapping[str, Any]]) -> None:
+        """Give a controller that has neither answered nor decided anything the records of an earlier one.
+
+        The same as building it with ``history=`` (a restarted controller node
+        learns the history only once it has joined the run).
+
+        Raises
+        ------
+        ControlError
+            When this controller has answered a packet or decided a request already, or the history is inconsistent.
+        """
+        if self._records or self._last_k >= 0 or len(self._active) > 1:
+            raise ControlError("history: this controller has already answered or decided requests")
+        self._restore(history)
+
+    def reset(self) -> None:
+        """Forget every request and switch: the first plan from step 0 again (a node paired with another run)."""
+        del self._active[1:]
+        self._records.clear()
+        self._accepted.clear()
+        self._pending_ctrl.clear()
+        self._last_k = -1
+        self.next_step = 0
+
     def _plan_from(self, formula: Any, start: str) -> Any:
         from ..errors import PlanningError
         from ..planning import plan

@@ -150,16 +150,17 @@ class NcsNode(Node):
 
     # ------------------------------------------------------------ parameters at run time
     def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
-        for prm in parameters:
-            spec = self._specs.get(prm.name)
-            if spec is None:
-                continue
-            try:
-                value = check_value(spec, prm.value)
-                self.check_parameter_change(prm.name, value)
-            except NodeParameterError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
+        try:
+            self.check_parameter_changes({prm.name: check_value(self._specs[prm.name], prm.value)
+                                          for prm in parameters if prm.name in self._specs})
+        except NodeParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
+
+    def check_parameter_changes(self, changes: dict[str, Any]) -> None:
+        """Refuse (NodeParameterError) changes set together (one ``set_parameters_atomically``); default: each alone."""
+        for name, value in changes.items():
+            self.check_parameter_change(name, value)
 
     def _post_set(self, parameters: list[Parameter]) -> None:
         for prm in parameters:

@@ -1,6 +1,7 @@
 """The controller node: answers each valid state of its plant with one input packet (Algorithm 1).
 
-A thin shell around :class:`ncs_ltl.control.SelfTriggeredController`: it loads
+A thin shell around :class:`ncs_ltl.control.SwitchingController` (Algorithm 1
+over a plan that a task switch may replace while the robot runs): it loads
 the saved abstraction (refusing one built for another scenario), takes the plan
 from a plan file or plans the ``formula`` parameter, and pairs with one plant:
 
@@ -35,12 +36,38 @@ requested step when a packet came late; only then is such a state accepted.
 ``drop_states`` is fault injection: a seeded fraction of the states received is
 discarded as if lost on the link (the plant's timeout and resend recover).
 
+Task switches (:mod:`ncs_ltl.control.switching`): ``ros2 param set /controller
+formula "F p3 & F G p4"`` (or ``plan`` to a plan file) asks for a new plan
+while the run goes on. The parameter callback decides at once, at the
+controller's next communication step: the new plan starts from the region the
+robot is heading to, with the ``cost`` parameter's cost; a formula that does
+not parse, names an unknown proposition, is not stutter-invariant, is
+unsatisfiable or has no plan from there is refused and ``param set`` fails with
+the reason; the old plan goes on untouched. An accepted request is the pending
+switch (a later one replaces it), taken over at the first communication step
+inside that region. Every request is announced (``switch_request``: the
+record, accepted or refused with its reason, decided at which step), every
+switch too (``switch``: the step, the old and the new plan), and ``ready``,
+``resume`` and ``done`` carry the whole history (``switches``) and the plans
+followed (``segments``), so the bag holds them. Requests and packets run on
+the node's one executor thread.
+
+A restarted controller (``resume: true``) answers as the one it replaces only
+with that one's switch history. It reads it, when it first answers the plant
+(the plant re-paired with it, so the old one has let a packet time out), from
+the run's bag: ``switch_history`` (the recorder's bag folder, or a JSON list of
+switch records), or else the bag the run's recorder announced (``ready``
+carries its path; on the same host). Only records announced by controllers the
+run's plant paired with count (:func:`ncs_ltl.simulation.switches.recorded_switches`).
+Until then it refuses requests.
+
 Run with ``ros2 run ncs_ltl controller --ros-args --params-file config/controller.yaml``,
 ``ncs-ltl-controller --ros-args ...`` or ``python -m ncs_ltl.ros.controller_node --ros-args ...``.
 """
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import sys
 import time
@@ -51,12 +78,13 @@ import numpy as np
 
 from .. import safeio
 from ..abstraction.system import load_abstraction
-from ..control import SelfTriggeredController
+from ..control import SwitchingController
 from ..control.optimized import STRATEGIES
-from ..errors import PlanningError
+from ..errors import ControlError, NcsLtlError, PlanningError
 from . import messages as M
 from .common import (
-    EXIT_PLANT_LOST, Announcer, NcsNode, NodeParameterError, Param, file_param, finish_when, run_node, scenario_for,
+    EXIT_INPUT, EXIT_PLANT_LOST, Announcer, NcsNode, NodeParameterError, Param, file_param, finish_when, run_node,
+    scenario_for,
 )
 
 #: Largest prediction horizon accepted (the reach-set supports are tabulated up to it for every tube).
@@ -65,9 +93,12 @@ MAX_HORIZON = 200
 PARAMS = (
     Param("abstraction", "out/abstraction.json", "abstraction file written by 'ncs-ltl abstract'", required=True),
     Param("scenario", "", "scenario file to check the abstraction against ('' = the one stored in it)"),
-    Param("formula", "G(F p1 & F p2 & F p3 & F p4)", "LTL formula (Spot syntax) to plan for, or phi1/phi2/phi3",
-          required=True),
-    Param("plan", "", "plan file (JSON with prefix and cycle, as 'ncs-ltl plan --json' prints); '' = plan the formula"),
+    Param("formula", "G(F p1 & F p2 & F p3 & F p4)", "LTL formula (Spot syntax) to plan for, or phi1/phi2/phi3; "
+          "set while the run goes on, a task switch: re-planned from the region the robot is heading to, or refused "
+          "with the reason", required=True, dynamic=True),
+    Param("plan", "", "plan file (JSON with prefix and cycle, as 'ncs-ltl plan --json' prints); '' = plan the formula; "
+          "set while the run goes on, a switch to that plan (it must start in the region the robot is heading to)",
+          dynamic=True),
     Param("horizon", 0, "prediction horizon H (0 = the scenario's; 1 = periodic)", minimum=0, maximum=MAX_HORIZON),
     Param("strategy", "interpolation", "packet inputs: 'interpolation' (the paper's Algorithm 1) or 'optimized' "
           "(an LP picks inputs for the longest silence; same trigger test and guarantee)",
@@ -77,6 +108,8 @@ PARAMS = (
           "plan file", choices=("transmissions", "steps", "hops")),  # planning.COSTS (that module loads Spot)
     Param("exit_on_done", True, "exit when the plant announces the end of the run", dynamic=True),
     Param("resume", False, "join a run already under way (a controller restarted mid-run), not a waiting plant"),
+    Param("switch_history", "", "with resume: the run's task switches so far, from its bag (the recorder's folder "
+          "or .mcap) or a JSON list of switch records; '' = the bag the run's recorder announced"),
     Param("run_id", "", "pair only with the plant of this run ('' = the first plant that fits)"),
     Param("key_file", "", "shared key file: authenticate every state, packet and announcement (HMAC-SHA256); "
           "'' = no authentication"),
@@ -94,10 +127,8 @@ PARAMS = (
 SUMMARY = "The controller: answers each state of its plant with an input packet (Algorithm 1)."
 
 
-def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ...], tuple[str, ...], str]:
-    """Prefix, cycle and formula from a plan file; the plan must satisfy its formula (checked with Spot)."""
-    from ..planning.ltl import accepts
-
+def read_plan_file(path: Path, formula: str) -> tuple[tuple[str, ...], tuple[str, ...], str]:
+    """Prefix, cycle and formula (the file's, else ``formula``) from a plan file, read but not checked."""
     d = safeio.load_json(path, limit=safeio.MAX_SMALL_FILE_BYTES, what="plan file",
                          error=lambda msg: NodeParameterError(f"parameter 'plan': {msg}"))
     try:
@@ -107,6 +138,14 @@ def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ..
         raise NodeParameterError(f"parameter 'plan': {path}: not a plan file (JSON with prefix and cycle)") from None
     if not cycle:
         raise NodeParameterError(f"parameter 'plan': {path}: the cycle is empty")
+    return prefix, cycle, formula
+
+
+def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ...], tuple[str, ...], str]:
+    """Prefix, cycle and formula from a plan file; the plan must satisfy its formula (checked with Spot)."""
+    from ..planning.ltl import accepts
+
+    prefix, cycle, formula = read_plan_file(path, formula)
     unknown = [r for r in prefix + cycle if r not in abstraction.states]
     if unknown:
         raise NodeParameterError(f"parameter 'plan': {path}: region {unknown[0]!r} is not in the abstraction")
@@ -119,6 +158,31 @@ def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ..
     if not ok:
         raise NodeParameterError(f"parameter 'plan': {path}: the plan does not satisfy {formula!r}")
     return prefix, cycle, formula
+
+
+def read_switch_history(path: Path) -> tuple[list[Any], str | None]:
+    """The switch records in a bag of the run (its own controllers' announcements) or a JSON file, and the run id
+    of a bag (None for a JSON file: a list of records, or an object whose ``switches`` is one)."""
+    from ..simulation.switches import recorded_switches
+
+    where = f"parameter 'switch_history': {path}"
+    if path.is_dir() or path.suffix == ".mcap":
+        from .bag import load_run
+
+        try:
+            run = load_run(path)
+        except NcsLtlError as exc:
+            raise NodeParameterError(f"{where}: {exc}") from None
+        records, problems = recorded_switches(run.infos, run.controller_instances)
+        if problems:
+            raise NodeParameterError(f"{where}: {problems[0]}")
+        return records, run.run_id
+    d = safeio.load_json(path, limit=safeio.MAX_SMALL_FILE_BYTES, what="switch history",
+                         error=lambda msg: NodeParameterError(f"parameter 'switch_history': {msg}"))
+    records = d.get("switches") if isinstance(d, dict) else d
+    if not isinstance(records, list):
+        raise NodeParameterError(f"{where}: expected a list of switch records (or an object with 'switches')")
+    return records, None
 
 
 def resolve_formula(text: str) -> str:
@@ -152,17 +216,17 @@ class ControllerNode(NcsNode):
         self.abstraction.check_scenario(self.scenario)
         self.key = M.read_key_file(p["key_file"]) if p["key_file"] else None
         horizon = p["horizon"] or self.scenario.horizon
+        from ..planning import check_cost, plan
+
+        try:
+            cost = check_cost(p["cost"])
+        except PlanningError as exc:
+            raise NodeParameterError(f"parameter 'cost': {exc}") from None
         if p["plan"]:
             prefix, cycle, formula = load_plan(file_param(p["plan"], "plan"), self.abstraction,
                                                resolve_formula(p["formula"]))
         else:
-            from ..planning import check_cost, plan
-
             formula = resolve_formula(p["formula"])
-            try:
-                cost = check_cost(p["cost"])
-            except PlanningError as exc:
-                raise NodeParameterError(f"parameter 'cost': {exc}") from None
             try:
                 pl = plan(self.abstraction, formula, cost)
             except PlanningError as exc:
@@ -170,8 +234,28 @@ class ControllerNode(NcsNode):
             prefix, cycle = pl.prefix, pl.cycle
         self.formula, self.prefix, self.cycle, self.horizon = formula, tuple(prefix), tuple(cycle), horizon
         self.strategy = p["strategy"]
-        self.controller = SelfTriggeredController(self.abstraction, prefix, cycle, horizon, scenario=self.scenario,
-                                                  strategy=self.strategy)
+        history: list[Any] = []
+        self.history_bag: Path | None = None  # where a resumed controller reads the run's switch history
+        self.history_run: str | None = None
+        if p["switch_history"]:
+            if not p["resume"]:
+                raise NodeParameterError("parameter 'switch_history': only for a controller that joins a run under "
+                                         "way (resume: true)")
+            path = file_param(p["switch_history"], "switch_history") if not Path(p["switch_history"]).is_dir() \
+                else Path(p["switch_history"])
+            history, self.history_run = read_switch_history(path)
+            self.history_bag = path if self.history_run is not None else None
+        try:
+            self.controller = SwitchingController(self.abstraction, prefix, cycle, horizon, formula=formula,
+                                                  scenario=self.scenario, strategy=self.strategy, cost=cost,
+                                                  history=history if self.history_bag is None else ())
+        except ControlError as exc:
+            raise NodeParameterError(f"parameter 'switch_history': {exc}") from None
+        #: A resumed controller reads the run's switch history from a bag when it first answers the plant.
+        self.history_due = bool(p["resume"]) and (self.history_bag is not None or not p["switch_history"])
+        self.segment = len(self.controller.segments) - 1  # the segment whose plan answers now
+        self.recorder_bags: dict[str, str] = {}  # recorder instance -> the bag it announced (this run's)
+        self.history_of: str | None = None  # the run the controller's requests and switches belong to
         self.period_ns = M.step_period_ns(self.scenario.model.period)
 
         self.run_id: str | None = None  # the plant run this controller is paired with
@@ -211,6 +295,10 @@ class ControllerNode(NcsNode):
         self._announced_at = 0.0
         self._match_timer = self.steady_timer(0.05, self._announce_matches)
         self._live_timer = self.steady_timer(0.1, self._check_alive)
+        # Every transition's tubes are precomputed (about 100,000 objects on a 16-region system): a full garbage
+        # collection over them takes 40 ms, which a re-plan or a packet would pay at random. They live as long as
+        # the node, so they leave the collector's generations.
+        gc.freeze()
         self.get_logger().info(
             f"instance {self.instance}: plan {' '.join(self.prefix)} ({' '.join(self.cycle)})^w for "
             f"{self.formula!r}, H = {horizon}, abstraction {self.abstraction_path.name} "
@@ -227,7 +315,8 @@ class ControllerNode(NcsNode):
             "abstraction_path": str(self.abstraction_path), "abstraction_sha256": self.abstraction_sha256,
             "formula": self.formula, "plan": {"prefix": list(self.prefix), "cycle": list(self.cycle)},
             "horizon": self.horizon, "strategy": self.strategy, "cost": self.params["cost"],
-            "period_ns": self.period_ns,
+            "period_ns": self.period_ns, "switches": [r.to_dict() for r in self.controller.history],
+            "segments": [sg.to_dict() for sg in self.controller.segments],
             "packet_subscribers": self._matched, "resume": self.resume_mode,
             "authenticated": self.key is not None, "plants": sorted(self.plant_instances),
         }
@@ -244,7 +333,10 @@ class ControllerNode(NcsNode):
         return None
 
     def _pair(self, run: str, values: dict[str, Any], event: str) -> None:
-        self.run_id = run
+        if self.history_of not in (None, run):  # requests and switches were another run's
+            self.controller.reset()
+            self.segment = 0
+        self.history_of = self.run_id = run
         self.plant_instances = {str(values.get("instance", ""))}
         self.binding = M.Binding(run, controller=self.instance)
         self.plant_info = values
@@ -290,11 +382,14 @@ class ControllerNode(NcsNode):
                 inst = str(values.get("instance", ""))
                 self.recorder_seen[inst] = time.monotonic()
                 (self.closed_by if event == "closed" else self.recorders).add(inst)
+                if event == "ready" and isinstance(values.get("bag"), str):
+                    self.recorder_bags[inst] = values["bag"]
             return
         if node != "plant" or self.done.done():
             return
         if self.run_id is None:
-            if self.params["run_id"] and run != self.params["run_id"]:
+            wanted_run = self.params["run_id"] or self.history_run  # a history bag names its run
+            if wanted_run and run != wanted_run:
                 return
             wanted = ("start", "paired", "resumed") if self.resume_mode else ("waiting", "resumed")
             if event in wanted and run and self._fits(values) is None:
@@ -402,8 +497,15 @@ class ControllerNode(NcsNode):
         if self._holding():
             self.counters["held"] += 1  # the plant will send again after its timeout
             return
-        resend = verdict.k == self.last_k  # same answer: the controller is a pure function of (k, x_k)
+        resend = verdict.k == self.last_k  # same answer: a pure function of (k, x_k) and the switch history
+        if self.history_due and not resend:
+            self.history_due = False
+            if not self._restore_history():
+                return
         pkt = self.last_packet if resend else self.controller.packet(verdict.k, verdict.x)
+        switched = not resend and pkt.segment != self.segment
+        if switched:
+            self._announce_switch(pkt.segment)  # before the new plan's first packet leaves
         self.last_k = verdict.k
         self.next_comm_step, self.last_packet = pkt.next_comm_step, pkt
         self.counters["states_accepted"] += 1
@@ -418,6 +520,93 @@ class ControllerNode(NcsNode):
         self.counters["packets_sent"] += 1
         self.debug(lambda: f"state k = {verdict.k} answered" + (" again (resend)" if resend else "")
                            + f": l* = {pkt.inputs.shape[0]}, next state at k = {pkt.next_comm_step}")
+        if switched and hasattr(self, "publish_scene"):  # the scene markers of the new plan (visualisation)
+            seg = self.controller.segments[pkt.segment]
+            self.publish_scene(seg.prefix, seg.cycle)
+
+    # ------------------------------------------------------------ task switches
+    def check_parameter_changes(self, changes: dict[str, Any]) -> None:
+        """``formula`` and ``plan`` set at run time: one task-switch request, decided at once (module docstring)."""
+        asked = {n: changes[n] for n in ("formula", "plan") if n in changes}
+        super().check_parameter_changes({n: v for n, v in changes.items() if n not in asked})
+        if asked:
+            self._switch_request(asked)
+
+    def _not_taking_requests(self) -> str | None:
+        if self._finishing or self.done.done():
+            return "the run is over"
+        if self.history_due or (self.resume_mode and self.last_k is None):
+            return ("this controller joined a run under way: it takes requests once it has answered its plant "
+                    "(it reads the run's switch history then); ask again")
+        return None
+
+    def _switch_request(self, asked: dict[str, Any]) -> None:
+        name = "plan" if "plan" in asked else "formula"
+        why_not = self._not_taking_requests()
+        if why_not:
+            raise NodeParameterError(f"parameter {name!r}: refused: {why_not}")
+        text = resolve_formula(asked.get("formula", self.params["formula"]))
+        path = asked.get("plan", "" if "formula" in asked else self.params["plan"])
+        ctrl = self.controller
+        if path:
+            try:
+                prefix, cycle, text = read_plan_file(file_param(path, "plan"), text)
+            except NodeParameterError as exc:
+                rec = ctrl.refuse(text, str(exc).removeprefix("parameter 'plan': "))
+            else:
+                rec = ctrl.request(text, plan=(prefix, cycle))
+        else:
+            rec = ctrl.request(text)
+        status = ctrl.status()
+        self.announcer.announce("switch_request", {"run_id": self.run_id or "", "record": rec.to_dict(),
+                                                   "status": list(status), "pending": None if ctrl.pending is None
+                                                   else ctrl.pending.request})
+        if not rec.accepted:
+            self.get_logger().info(f"request {rec.request} ({rec.formula!r}) refused at k = {rec.step}: {rec.reason}")
+            raise NodeParameterError(f"parameter {name!r}: refused: {rec.reason}")
+        gc.freeze()  # the new plan's tables live until the run ends too (see setup)
+        self.get_logger().info(f"request {rec.request} ({rec.formula!r}) accepted at k = {rec.step}: plan "
+                               f"{rec.word()} from {rec.start}, switched at the first communication step in "
+                               f"{rec.start} ({rec.decide_s * 1e3:.1f} ms)")
+
+    def _announce_switch(self, index: int) -> None:
+        ctrl = self.controller
+        self.segment = index
+        info = ctrl.describe_switch(index)
+        rec = next(r for r in ctrl.history if r.request == info["request"])
+        self.announcer.announce("switch", {"run_id": self.run_id or "", **info, "record": rec.to_dict()},
+                                stamp_ns=info["step"] * self.period_ns)
+        self.get_logger().info(f"k = {info['step']}: switched to {rec.word()} for {rec.formula!r} (request "
+                               f"{rec.request}, decided at k = {rec.step})")
+
+    def _restore_history(self) -> bool:
+        """A resumed controller: the run's switch history from its bag, before its first answer (module docstring).
+
+        Returns False when the history contradicts this controller (the node then ends with one line)."""
+        bags = [Path(self.history_bag)] if self.history_bag is not None else \
+            [Path(b) for i, b in self.recorder_bags.items()]
+        for bag in bags:
+            try:
+                records, run = read_switch_history(bag)
+            except NodeParameterError as exc:
+                self.get_logger().warning(f"switch history not read: {exc}")
+                continue
+            if run != self.run_id:
+                self.get_logger().warning(f"switch history: {bag} records run {run}, not {self.run_id}")
+                continue
+            try:
+                self.controller.restore(records)
+            except ControlError as exc:
+                self.error_line(f"the run's switch history ({bag}) does not fit this controller: {exc}")
+                finish_when(self, EXIT_INPUT, None, 0)
+                return False
+            self.segment = len(self.controller.segments) - 1
+            self.get_logger().info(f"switch history of run {self.run_id}: {len(records)} records from {bag}, "
+                                   f"segment {self.segment} ({self.controller.segments[-1].word()}) answers")
+            return True
+        self.get_logger().warning(f"run {self.run_id}: no switch history could be read (no bag of its recorder "
+                                  "is readable here): answering as if no task switch had been made")
+        return True
 
 
 def main(args: Sequence[str] | None = None) -> int:

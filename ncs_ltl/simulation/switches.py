@@ -3,7 +3,9 @@
 Pure functions over plain data (the run's states and send steps, the switch
 records, the segments checked by :func:`~ncs_ltl.simulation.checks.verify_switched_run`),
 so the offline ``ncs-ltl simulate --switch`` and the report of a recorded bag
-print the same tables.
+print the same tables; and the switch history of a networked run read back
+from its controllers' announcements (:func:`recorded_switches`,
+:func:`segments_of`), for the report and for a restarted controller.
 """
 
 from __future__ import annotations
@@ -14,10 +16,104 @@ from typing import Any, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..control.switching import SwitchRecord, request_status
+from ..control.switching import Segment, SwitchRecord, request_status
+from ..errors import ControlError
 from .checks import SwitchedRunCheck
 from .metrics import LapFigures, stay_limit_of, task_figures
 from .tables import aligned
+
+
+#: Controller announcements that carry one switch record (``values["record"]``).
+RECORD_EVENTS = ("switch_request", "switch")
+
+
+def recorded_switches(infos: Sequence[tuple[str, str, Any]],
+                      controllers: Sequence[str]) -> tuple[list[SwitchRecord], list[str]]:
+    """The switch history of a networked run, from its own controllers' announcements.
+
+    Parameters
+    ----------
+    infos : sequence of (node, event, values)
+        The run's announcements (those bound to its run id; ``RecordedRun.infos``).
+    controllers : sequence of str
+        The controller instances the run's plant paired with: announcements of
+        any other controller (an impostor, a standby never paired, another run's)
+        are never taken as this run's switches.
+
+    Every record is taken from each place it was announced: ``switch_request``
+    (when it was decided), ``switch`` (when its plan took over, with
+    ``took_over``), and the ``switches`` list of the controller's ``ready``,
+    ``resume`` and ``done`` (a restarted controller's holds the records it
+    restored). Copies of one record must agree (``took_over`` may be missing
+    from the earlier ones).
+
+    Returns
+    -------
+    records : list of SwitchRecord
+        In the order of their number.
+    problems : list of str
+        One line each: a malformed record, copies that disagree, a number missing.
+    """
+    own = set(controllers)
+    by_number: dict[int, SwitchRecord] = {}
+    problems: list[str] = []
+
+    def take(raw: Any, where: str) -> None:
+        try:
+            rec = SwitchRecord.from_dict(raw)
+        except ControlError as exc:
+            problems.append(f"{where}: {exc}")
+            return
+        seen = by_number.get(rec.request)
+        if seen is None:
+            by_number[rec.request] = rec
+            return
+        a, b = _identity(seen), _identity(rec)
+        if a != b:
+            problems.append(f"{where}: record {rec.request} differs from an earlier copy")
+        elif seen.took_over is None and rec.took_over is not None:
+            by_number[rec.request] = rec
+        elif rec.took_over is not None and rec.took_over != seen.took_over:
+            problems.append(f"{where}: record {rec.request} took over at k = {rec.took_over}, an earlier copy says "
+                            f"{seen.took_over}")
+
+    for node, event, values in infos:
+        if node != "controller" or not isinstance(values, dict) or values.get("instance") not in own:
+            continue
+        where = f"controller {values.get('instance')} {event}"
+        if event in RECORD_EVENTS and "record" in values:
+            take(values["record"], where)
+        listed = values.get("switches")
+        if isinstance(listed, list):
+            for raw in listed:
+                take(raw, where)
+        elif listed is not None:
+            problems.append(f"{where}: switches is not a list")
+    records = [by_number[i] for i in sorted(by_number)]
+    missing = sorted(set(range(len(records) and records[-1].request + 1)) - set(by_number))
+    if missing:
+        problems.append(f"switch record {missing[0]} is missing (records 0..{records[-1].request} were numbered)")
+    return records, problems
+
+
+def _identity(rec: SwitchRecord) -> tuple:
+    return (rec.formula, rec.step, rec.accepted, rec.reason, rec.start, rec.prefix, rec.cycle, rec.cost)
+
+
+def segments_of(formula: str | None, prefix: Sequence[str], cycle: Sequence[str],
+                records: Sequence[SwitchRecord]) -> list[Segment]:
+    """The plans a run followed: its first plan from step 0, then the plan of every record that took over.
+
+    The same segments a :class:`~ncs_ltl.control.switching.SwitchingController`
+    reports, rebuilt from the records alone (what
+    :func:`~ncs_ltl.simulation.checks.verify_switched_run` checks).
+    """
+    prefix, cycle = tuple(prefix), tuple(cycle)
+    out = [Segment(0, 0, formula, prefix, cycle, (prefix + cycle)[0] if cycle else "")]
+    for rec in sorted((r for r in records if r.took_over is not None), key=lambda r: (r.took_over, r.request)):
+        out.append(Segment(len(out), int(rec.took_over), rec.formula, rec.prefix, rec.cycle, rec.start or "",
+                           rec.request, rec.step))
+    return out
 
 
 @dataclass(frozen=True)

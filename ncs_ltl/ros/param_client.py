@@ -1,0 +1,190 @@
+"""Set a node's parameters from another process, as ``ros2 param set`` does (that CLI is not installed here).
+
+:class:`ParameterClient` holds a private :class:`rclpy.context.Context` with
+one node, spun on a thread of its own, and calls the target node's
+``set_parameters`` service (``rclpy.parameter_client.AsyncParameterClient``,
+the client ``ros2 param`` uses). It also follows the run's step from
+``ncs/ground_truth`` under the same namespace, so that a caller can set a
+parameter "at step 500" of a run (:meth:`ParameterClient.wait_for_step`).
+
+From a shell::
+
+    python -m ncs_ltl.ros.param_client /controller formula "F p3 & F G p4"
+    python -m ncs_ltl.ros.param_client /robot1/controller formula phi2
+
+prints ``set`` and exits 0, or prints ``ncs-ltl-param: error: <reason>`` (the
+node's refusal) and exits 1; a client error (no such node within the timeout)
+exits 2.
+"""
+
+from __future__ import annotations
+
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+
+from ..errors import NcsLtlError
+from . import messages as M
+from .network import NetworkError
+
+
+@dataclass(frozen=True)
+class SetResult:
+    """The answer of one ``set_parameters`` call.
+
+    Attributes
+    ----------
+    successful : bool
+    reason : str
+        The node's reason for a refusal ('' when set).
+    round_trip_s : float
+        Wall time from the call to the answer (the service round trip, the node's decision included).
+    step : int
+        The last step of the run seen on ``ncs/ground_truth`` when the call was made (-1: none yet).
+    """
+
+    successful: bool
+    reason: str
+    round_trip_s: float
+    step: int
+
+
+class ParameterClient:
+    """A private ROS context whose node sets ``target``'s parameters (see the module docstring).
+
+    Parameters
+    ----------
+    target : str
+        The node's fully qualified name, e.g. ``/controller`` or ``/robot1/controller``.
+    domain_id : int, optional
+        ROS domain (default: ``ROS_DOMAIN_ID``).
+    period_ns : int
+        The run's step period (for the step of a ground-truth stamp); 0 = do not follow the run.
+    """
+
+    def __init__(self, target: str, domain_id: int | None = None, period_ns: int = 0) -> None:
+        if not target.startswith("/"):
+            target = "/" + target
+        self.target = target
+        namespace = target.rsplit("/", 1)[0] or "/"
+        self.context = Context()
+        kwargs = {} if domain_id is None else {"domain_id": int(domain_id)}
+        rclpy.init(context=self.context, **kwargs)
+        try:
+            self.node = rclpy.create_node(f"ncs_ltl_param_client_{M.new_id()}", namespace=namespace,
+                                          context=self.context)
+            self.client = AsyncParameterClient(self.node, target)
+            self.step = -1
+            self.period_ns = int(period_ns)
+            if self.period_ns > 0:
+                self.node.create_subscription(M.message_class(M.TYPE_STATE), M.TOPIC_GROUND_TRUTH, self._on_truth,
+                                              M.qos_profile(M.TOPIC_GROUND_TRUTH))
+            self.executor = SingleThreadedExecutor(context=self.context)
+            self.executor.add_node(self.node)
+        except Exception:
+            rclpy.try_shutdown(context=self.context)
+            raise
+        self._thread = threading.Thread(target=self._spin, name="param-client", daemon=True)
+        self._thread.start()
+
+    def _spin(self) -> None:
+        try:
+            while self.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except (ExternalShutdownException, RuntimeError):  # the context shut down under the executor
+            pass
+
+    def _on_truth(self, msg: Any) -> None:
+        sec, nsec = msg.header.stamp.sec, msg.header.stamp.nanosec
+        self.step = max(self.step, int((sec * 1_000_000_000 + nsec) // self.period_ns))
+
+    def wait_ready(self, timeout: float = 60.0) -> None:
+        """Wait until the target's parameter services are there; :class:`NetworkError` after ``timeout`` s."""
+        end = time.monotonic() + timeout
+        while not self.client.services_are_ready():
+            if time.monotonic() > end:
+                raise NetworkError(f"{self.target}: no parameter services within {timeout:g} s (is the node "
+                                   f"running on this ROS_DOMAIN_ID?)")
+            time.sleep(0.01)
+
+    def wait_for_step(self, k: int, timeout: float = 120.0) -> int:
+        """Wait until the run's ground truth reaches step ``k``; the step seen."""
+        end = time.monotonic() + timeout
+        while self.step < k:
+            if time.monotonic() > end:
+                raise NetworkError(f"the run did not reach step {k} within {timeout:g} s (last seen {self.step})")
+            time.sleep(0.0005)
+        return self.step
+
+    def set(self, name: str, value: Any, timeout: float = 30.0) -> SetResult:
+        """Set one parameter and wait for the node's answer."""
+        step = self.step
+        t0 = time.perf_counter()
+        future = self.client.set_parameters([Parameter(name, value=value)])
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout):
+            raise NetworkError(f"{self.target}: no answer to setting {name!r} within {timeout:g} s")
+        dt = time.perf_counter() - t0
+        result = future.result().results[0]
+        return SetResult(bool(result.successful), str(result.reason), dt, step)
+
+    def set_async(self, name: str, value: Any) -> Any:
+        """Send one set request and return its future at once (a flood does not wait for answers)."""
+        return self.client.set_parameters([Parameter(name, value=value)])
+
+    def close(self) -> None:
+        rclpy.try_shutdown(context=self.context)
+        self._thread.join(timeout=5)
+        try:
+            self.node.destroy_node()
+        except Exception:  # noqa: BLE001 - the context is gone already
+            pass
+
+    def __enter__(self) -> "ParameterClient":
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+
+def _value(text: str) -> Any:
+    """A parameter value from the command line, as ``ros2 param set`` reads it (YAML)."""
+    from .params import load_yaml_text
+
+    return load_yaml_text(text, "value")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m ncs_ltl.ros.param_client NODE NAME VALUE``."""
+    args = list(sys.argv[1:] if argv is None else argv)
+    prog = "ncs-ltl-param"
+    if len(args) != 3 or any(a in ("-h", "--help") for a in args):
+        print(f"usage: {prog} NODE NAME VALUE   (e.g. /controller formula 'F p3 & F G p4')")
+        return 0 if any(a in ("-h", "--help") for a in args) else 2
+    node, name, text = args
+    try:
+        value = _value(text)
+        with ParameterClient(node) as client:
+            client.wait_ready(10.0)
+            res = client.set(name, value)
+    except NcsLtlError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    if not res.successful:
+        print(f"{prog}: error: {res.reason}", file=sys.stderr)
+        return 1
+    print("set")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

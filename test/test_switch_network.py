@@ -1,0 +1,167 @@
+"""Task switches on the networked system (issue 12): ``ros2 param set /controller formula ...`` while the robot runs.
+
+The formula is changed through the controller's ``set_parameters`` service, as
+``ros2 param set`` does it, by :class:`ncs_ltl.ros.param_client.ParameterClient`
+(an rclpy node on a private context of the test process) or the probe's
+parameter client. What the networked run did is checked from the bag alone:
+the switch records its controller announced (only the run's own controllers'),
+each segment by :func:`ncs_ltl.simulation.verify_switched_run` (tubes from the
+segment's own start, its trace against its own formula, the switch at a safe
+point; no controller code), and the transmissions against the offline
+``simulate`` given the steps the bag says the requests were decided at.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.parameter_client import AsyncParameterClient  # noqa: E402
+
+from ncs_ltl.control import SwitchingController  # noqa: E402
+from ncs_ltl.control.switching import request_status  # noqa: E402
+from ncs_ltl.planning import plan  # noqa: E402
+from ncs_ltl.ros import messages as M  # noqa: E402
+from ncs_ltl.ros.bag import load_run  # noqa: E402
+from ncs_ltl.ros.network import NodeGraph, free_domain_id  # noqa: E402
+from ncs_ltl.ros.param_client import ParameterClient  # noqa: E402
+from ncs_ltl.simulation import PAPER_FORMULAS, simulate, verify_switched_run  # noqa: E402
+from ncs_ltl.simulation.switches import recorded_switches, segments_of  # noqa: E402
+
+from test_ros_nodes import P_NS, PLANT, RUN, Probe, _add, ctx, spin_until  # noqa: E402,F401  (ctx: a fixture)
+
+PHI1, PHI2, PHI3 = PAPER_FORMULAS["phi1"], PAPER_FORMULAS["phi2"], PAPER_FORMULAS["phi3"]
+PB = M.Binding(RUN, plant=PLANT)
+
+
+def _bad_requests(ab):
+    """(value, what the refusal says): every kind of bad request; the start region is the initial one at k = 0."""
+    other = next(r for r in ab.states if r != ab.init)
+    return [
+        ("p1 & (", "does not parse"),
+        ("G F p9", "unknown proposition"),
+        ("F p3 & X p4", "not stutter-invariant"),
+        ("F G p1 & F G p2", "unsatisfiable"),
+        (f"{ab.labels[other]} & G F {ab.labels[ab.init]}", "no plan"),  # it must start where the robot is
+    ]
+
+
+# ---------------------------------------------------------------- one process: the parameter callback
+def test_formula_set_at_run_time_is_decided_at_once_and_refusals_fail_with_the_reason(
+        ctx, paper_scenario, paper_abstraction, paper_abstraction_path, tmp_path):
+    from rcl_interfaces.msg import ParameterType
+
+    from ncs_ltl.ros.controller_node import ControllerNode
+
+    context, executor, _ = ctx
+    ab = paper_abstraction
+    node = _add(ctx, ControllerNode(context=context, parameter_overrides=[
+        Parameter("abstraction", value=str(paper_abstraction_path)), Parameter("formula", value="phi1")]))
+    probe = Probe(ctx)
+    client = AsyncParameterClient(probe.node, "controller")
+    spin_until(executor, client.services_are_ready)
+
+    def call(future):
+        spin_until(executor, future.done)
+        return future.result()
+
+    def set_(name, value):
+        return call(client.set_parameters([Parameter(name, value=value)])).results[0]
+
+    desc = {d.name: d for d in call(client.describe_parameters(["formula", "plan", "switch_history"])).descriptors}
+    assert not desc["formula"].read_only and not desc["plan"].read_only and desc["switch_history"].read_only
+    assert desc["formula"].type == ParameterType.PARAMETER_STRING
+    assert "can change at run time" in desc["formula"].additional_constraints
+
+    refusals = _bad_requests(ab) + [("missing_plan.json", "no such file")]
+    for value, why in refusals:
+        res = set_("plan" if value.endswith(".json") else "formula", str(tmp_path / value) if value.endswith(".json")
+                   else value)
+        assert not res.successful and why in res.reason and "refused" in res.reason, (value, res.reason)
+        assert "\n" not in res.reason
+    for name, value in (("formula", 5), ("formula", 1.5), ("formula", True), ("formula", ""), ("plan", 3)):
+        res = set_(name, value)                                                  # wrong type, empty: not a request
+        assert not res.successful and res.reason, (name, value)
+    assert node.get_parameter("formula").value == "phi1" and node.get_parameter("plan").value == ""
+    ctrl = node.controller
+    assert [r.accepted for r in ctrl.history] == [False] * len(refusals) and ctrl.pending is None
+    assert len(ctrl.segments) == 1 and ctrl.next_step == 0
+
+    # Accepted: the pending switch, announced with its record; the parameter holds the new value.
+    res = set_("formula", "phi3")
+    assert res.successful and node.get_parameter("formula").value == "phi3"
+    rec = ctrl.pending
+    assert rec is not None and rec.formula == PHI3 and rec.start == ab.init and rec.step == 0
+    spin_until(executor, lambda: any(v.get("record", {}).get("request") == rec.request
+                                     for v in probe.heard("controller", "switch_request")))
+    heard = {v["record"]["request"]: v for v in probe.heard("controller", "switch_request")}
+    assert len(heard) == len(refusals) + 1
+    assert [heard[i]["record"]["accepted"] for i in sorted(heard)] == [False] * len(refusals) + [True]
+    assert all(heard[i]["record"]["reason"] for i in range(len(refusals)))
+    assert heard[rec.request]["status"][-1] == "pending" and heard[rec.request]["pending"] == rec.request
+
+    # A plan file, set at run time: checked against its formula (the file's, else the formula parameter) and start.
+    pl = plan(ab, PHI2, start=ab.init)
+    good = tmp_path / "phi2_plan.json"
+    good.write_text(json.dumps({"formula": PHI2, "prefix": list(pl.prefix), "cycle": list(pl.cycle)}))
+    bad = tmp_path / "bad_plan.json"
+    bad.write_text(json.dumps({"formula": PHI1, "prefix": list(pl.prefix), "cycle": list(pl.cycle)}))
+    res = set_("plan", str(bad))
+    assert not res.successful and "does not satisfy" in res.reason
+    assert ctrl.pending.request == rec.request                                    # the old pending one stays
+    assert set_("plan", str(good)).successful
+    assert ctrl.pending.cost == "given" and ctrl.pending.cycle == pl.cycle
+
+    # A flood: 100 changes sent without waiting; at most one pending switch, the last accepted.
+    pool = ["phi2", "G(F p1 & F p3)", "p1 & (", "phi3", "G F p9", "F p4 & F G p1"]
+    futures = [client.set_parameters([Parameter("formula", value=pool[i % len(pool)])]) for i in range(100)]
+    spin_until(executor, lambda: all(f.done() for f in futures))
+    answers = [f.result().results[0].successful for f in futures]
+    status = request_status(ctrl.history)
+    assert len(ctrl.history) == len(refusals) + 3 + 100 and status.count("pending") == 1
+    last = [r for r in ctrl.history if r.accepted][-1]
+    assert ctrl.pending == last and last.formula == PHI3 and node.params["formula"] == pool[99 % len(pool)] == "phi3"
+    assert answers == [r.accepted for r in ctrl.history[-100:]]
+
+    # The run: the pending switch (decided at k = 0, before the plant came) is immediate at k = 0; the packets are
+    # those of an offline controller given the same requests.
+    offline = SwitchingController.from_plan(ab, plan(ab, PHI1), paper_scenario.horizon, scenario=paper_scenario)
+    for r in ctrl.history:
+        if r.accepted:  # a refused request changes nothing
+            offline.request(r.formula, r.step, plan=(r.prefix, r.cycle) if r.cost == "given" else None)
+    packets = []
+    probe.sub(M.TOPIC_PACKET, lambda m: packets.append(M.packet_from_msg(m, P_NS)))
+    state_pub = probe.pub(M.TOPIC_STATE)
+    import hashlib
+
+    plant_info = {"run_id": RUN, "scenario_digest": paper_scenario.digest, "period_ns": P_NS,
+                  "abstraction_sha256": hashlib.sha256(paper_abstraction_path.read_bytes()).hexdigest(),
+                  "wait_for_recorder": False}
+    probe.announce("plant", "waiting", plant_info, PLANT)
+    spin_until(executor, lambda: probe.heard("controller", "ready", run_id=RUN, packet_subscribers=1)
+               and state_pub.get_subscription_count() >= 1)
+    ready = probe.heard("controller", "ready", run_id=RUN)[-1]
+    assert [d["request"] for d in ready["switches"]] == [r.request for r in ctrl.history]  # the history, bound now
+    from ncs_ltl.simulation import Plant, make_disturbance
+
+    plant = Plant(paper_scenario.model, paper_scenario.x0, make_disturbance("uniform", paper_scenario.W, 3))
+    while plant.k < 60:
+        state_pub.publish(M.state_to_msg(plant.k, plant.x, P_NS, PB))
+        spin_until(executor, lambda: packets and packets[-1].k == plant.k)
+        want = offline.packet(plant.k, plant.x)
+        np.testing.assert_array_equal(packets[-1].inputs, want.inputs)
+        for u in packets[-1].inputs:
+            plant.step(u)
+    assert len(ctrl.segments) == 2 and ctrl.segments[1].step == 0 and ctrl.segments[1].request == last.request
+    spin_until(executor, lambda: probe.heard("controller", "switch", run_id=RUN))
+    sw = probe.heard("controller", "switch", run_id=RUN)[0]
+    assert sw["step"] == 0 and sw["record"]["took_over"] == 0 and sw["old"]["cycle"] == list(plan(ab, PHI1).cycle)
+    assert sw["new"]["cycle"] == list(last.cycle)
