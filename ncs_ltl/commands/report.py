@@ -23,6 +23,18 @@ applied, naming the source when one matches), transmissions whose packet is
 missing from the bag, late steps, a plant that gave up. With ``--key-file`` the
 HMAC tags of an authenticated run are checked too (a message with a bad tag is
 foreign). Exit status 0 when every check passes, 1 otherwise.
+
+A run whose task was changed while it ran (issue 12) is split at its switches:
+the switch records come from the announcements of the run's own controllers
+(those the plant paired with; every other controller's, and other runs', are
+never taken as this run's: :func:`ncs_ltl.simulation.switches.recorded_switches`),
+and each segment is checked on its own by
+:func:`ncs_ltl.simulation.verify_switched_run`: its tubes from its own start,
+its trace against its own formula (the last as an infinite run's prefix, the
+earlier ones as finished segments that must have followed their plan's word),
+the switch at a safe point; then the requests and the segments are tabulated
+(:mod:`ncs_ltl.simulation.switches`: transmissions and per-task figures per
+segment).
 """
 
 from __future__ import annotations
@@ -36,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import NcsLtlError
+from ..errors import ControlError, NcsLtlError
 
 
 @dataclass(frozen=True)
@@ -89,6 +101,8 @@ class BagReport:
     causes: tuple[str, ...] = field(default_factory=tuple)
     abstraction_sha256: str = ""
     authenticated: bool | None = None
+    switches: tuple = ()  # every switch request of the run (SwitchRecord), as its controllers announced them
+    segments: tuple = ()  # the plans the run followed, checked (simulation.switches.SegmentRow); () without a switch
 
     @property
     def ok(self) -> bool:
@@ -246,15 +260,29 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     lstat = ({"mean": float(lstars.mean()), "median": float(np.median(lstars)), "min": int(lstars.min()),
               "max": int(lstars.max())} if lstars.size else {})
 
-    check = verify_run(scenario, ab, (prefix, cycle), formula or None, X)
-    if check.tube_exits:
-        problems.append(f"{check.tube_exits} steps outside their tube (first k = {check.tube_exit_steps[0]})")
-    if check.obstacle_hits or check.outer_exits:
-        problems.append(f"{check.obstacle_hits} obstacle hits, {check.outer_exits} exits of the outer set")
-    if not check.trace_consistent:
-        problems.append(f"trace: {check.trace_problem}")
-    if check.accepted is False:
-        problems.append(f"Spot rejects the run's trace for the formula of its controller, {formula!r}")
+    records, segments, switch_problems = _switches(run, formula, prefix, cycle, steps)
+    problems.extend(switch_problems)
+    rows: tuple = ()
+    if len(segments) > 1:
+        try:
+            check, segment_problems, rows = _check_segments(scenario, ab, segments, X, comm)
+        except ControlError as exc:  # segments that cannot be checked (out of order, say): the first plan's check
+            problems.append(f"switch history: {exc}")
+            segments = segments[:1]
+        else:
+            problems.extend(segment_problems)
+            if check.obstacle_hits or check.outer_exits:
+                problems.append(f"{check.obstacle_hits} obstacle hits, {check.outer_exits} exits of the outer set")
+    if not rows:
+        check = verify_run(scenario, ab, (prefix, cycle), formula or None, X)
+        if check.tube_exits:
+            problems.append(f"{check.tube_exits} steps outside their tube (first k = {check.tube_exit_steps[0]})")
+        if check.obstacle_hits or check.outer_exits:
+            problems.append(f"{check.obstacle_hits} obstacle hits, {check.outer_exits} exits of the outer set")
+        if not check.trace_consistent:
+            problems.append(f"trace: {check.trace_problem}")
+        if check.accepted is False:
+            problems.append(f"Spot rejects the run's trace for the formula of its controller, {formula!r}")
 
     A, B = scenario.model.A, scenario.model.B
     W = X[1:] - X[:-1] @ A.T - U @ B.T if steps > 0 else np.zeros((0, scenario.n))
@@ -265,8 +293,14 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
     problems.extend(causes)
 
     controller = SelfTriggeredController(ab, prefix, cycle, horizon, scenario=scenario)
-    bound = transmission_lower_bound(controller, steps)
-    task = _task_figures(scenario, controller, X, comm)
+    if rows:  # each segment starts with a transmission (its switch step): the bound is the sum of the segments'
+        bound = sum(transmission_lower_bound(SelfTriggeredController(
+            ab, sg.prefix, sg.cycle, horizon, scenario=scenario, start=sg.start), r.stop - 1 - r.step)
+            for sg, r in zip(segments, rows))
+        task = None  # per segment, in its row
+    else:
+        bound = transmission_lower_bound(controller, steps)
+        task = _task_figures(scenario, controller, X, comm)
 
     figure_path = None
     from ..ros.viz import bag_figure_data, describe_scene, load_viz  # issue 11: the figure from the markers
@@ -278,8 +312,19 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         bag_path = Path(bag)
         figure_path = Path(figure) if figure else bag_path.parent / f"{bag_path.name}_report.png"
         l_comm = [packets[k].l_star if k in packets else -1 for k in comm]
-        draw_run_figure(bag_figure_data(viz, scenario, controller, X, comm, l_comm, title=(
-            f"{Path(bag).name}: {formula}, {run.transmissions} transmissions over k in [0, {steps}]")), figure_path)
+        title = f"{Path(bag).name}: {formula}, {run.transmissions} transmissions over k in [0, {steps}]"
+        if rows:  # every segment's tubes, from the abstraction (as the offline figure of a switched run)
+            from types import SimpleNamespace
+
+            from ..plotting import run_figure_data
+
+            title = f"{Path(bag).name}: {len(segments)} segments, {run.transmissions} transmissions over k in " \
+                    f"[0, {steps}]"
+            sim_like = SimpleNamespace(states=X, comm_steps=comm, l_star=np.array(l_comm, dtype=int),
+                                       segments=segments, prefix=prefix, cycle=cycle, horizon=horizon)
+            draw_run_figure(run_figure_data(scenario, ab, sim_like, title=title), figure_path)
+        else:
+            draw_run_figure(bag_figure_data(viz, scenario, controller, X, comm, l_comm, title=title), figure_path)
 
     rejected = {}
     for node, info in (("plant", plant_done), ("controller", run.controller_info())):
@@ -307,7 +352,46 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
         controller_instances=len(run.controller_instances), run_id=run.run_id,
         plant_instances=len(run.plant_instances), foreign=run.foreign, causes=tuple(causes),
         abstraction_sha256=ab_sha, authenticated=run.verified, task=task, scene=describe_scene(viz),
+        switches=tuple(records), segments=tuple(rows),
     )
+
+
+def _switches(run: Any, formula: str, prefix: tuple[str, ...], cycle: tuple[str, ...],
+              steps: int) -> tuple[list[Any], list[Any], list[str]]:
+    """The run's switch records (its own controllers' announcements only), the segments they make, and what is
+    wrong with them (one line each)."""
+    from ..simulation.switches import recorded_switches, segments_of
+
+    records, problems = recorded_switches(run.infos, run.controller_instances)
+    problems = [f"switch history: {p}" for p in problems]
+    late = [r for r in records if r.took_over is not None and r.took_over > steps]
+    if late:
+        problems.append(f"switch history: request {late[0].request} took over at k = {late[0].took_over}, after the "
+                        f"ground truth's last step {steps}")
+        records = [r for r in records if r not in late]
+    return records, segments_of(formula or None, prefix, cycle, records), problems
+
+
+def _check_segments(scenario: Any, ab: Any, segments: list[Any], X: np.ndarray,
+                    comm: np.ndarray) -> tuple[Any, list[str], tuple[Any, ...]]:
+    """The independent check of a switched run (verify_switched_run): the run's totals as a RunCheck (the fields the
+    report of a run without switches has), one line per problem naming its segment, and the table's rows."""
+    from ..simulation import RunCheck, run_trace, verify_switched_run
+    from ..simulation.switches import segment_rows
+
+    chk = verify_switched_run(scenario, ab, segments, X, comm)
+    seg = [s.check for s in chk.segments]
+    trace_problem = next((f"segment {s.index}: {s.check.trace_problem}" for s in chk.segments
+                          if s.check.trace_problem), None)
+    total = RunCheck(steps=X.shape[0], tube_exit_steps=tuple(k for c in seg for k in c.tube_exit_steps),
+                     max_tube_violation=max(c.max_tube_violation for c in seg),
+                     obstacle_hit_steps=tuple(sorted({k for c in seg for k in c.obstacle_hit_steps})),
+                     outer_exit_steps=tuple(sorted({k for c in seg for k in c.outer_exit_steps})),
+                     trace=run_trace(X, [(r.name, r.polytope) for r in scenario.regions]),
+                     letters_expected=sum(c.letters_expected for c in seg),
+                     trace_consistent=all(c.trace_consistent for c in seg), trace_problem=trace_problem,
+                     accepted=None if any(c.accepted is None for c in seg) else all(c.accepted for c in seg))
+    return total, list(chk.problems), tuple(segment_rows(scenario, chk, X, comm))
 
 
 def _same_document(run: Any, served_sha: str, ab: Any) -> bool:
@@ -409,7 +493,9 @@ def run(args: argparse.Namespace) -> int:
         ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle) + f")^w   H = {rep.horizon}, packets: {rep.strategy}"),
         ("steps", f"{rep.steps} steps, disturbance {rep.disturbance} (seed {rep.seed}), time scale {rep.time_scale:g}"
                   + (f", {rep.wall_time_s:.2f} s" if rep.wall_time_s is not None else "")),
-        ("per task", describe_task(rep.task, rep.cycle[0] if len(set(rep.cycle)) == 1 else "")),
+        ("per task", describe_task(rep.task, rep.cycle[0] if len(set(rep.cycle)) == 1 else "")
+                     if not rep.segments else f"per segment (below): {len(rep.segments)} segments, "
+                     f"{len(rep.switches)} switch requests"),
         ("transmissions", f"{rep.transmissions} over k in [0, {rep.steps}]   periodic {rep.periodic} ({pct:.1f} %)"
                           + (f"   lower bound {rep.lower_bound}" if rep.lower_bound is not None else "")),
         ("", f"{rep.state_messages} state messages of the run in the bag, the plant sent "
@@ -434,4 +520,12 @@ def run(args: argparse.Namespace) -> int:
     ]
     for k, v in rows:
         print(f"{k:<14} {v}")
+    if rep.switches:
+        from ..simulation.switches import format_request_table, format_segment_table
+
+        print("\ntask switches (requests as the run's controllers announced them; decided at a communication step)")
+        print(format_request_table(rep.switches))
+        if rep.segments:
+            print("\nsegments (each checked on its own: its tubes from its first step, its trace against its formula)")
+            print(format_segment_table(rep.segments))
     return 0 if rep.ok else 1
