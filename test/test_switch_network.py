@@ -165,3 +165,120 @@ def test_formula_set_at_run_time_is_decided_at_once_and_refusals_fail_with_the_r
     sw = probe.heard("controller", "switch", run_id=RUN)[0]
     assert sw["step"] == 0 and sw["record"]["took_over"] == 0 and sw["old"]["cycle"] == list(plan(ab, PHI1).cycle)
     assert sw["new"]["cycle"] == list(last.cycle)
+
+
+# ---------------------------------------------------------------- three processes: a parameter client sets it
+from test_integration import Graph, graph  # noqa: E402,F401  (graph: a fixture)
+
+STEPS = 1600
+
+
+def _networked(graph, tmp_path, abstraction_path, steps, requests, *, name="bag", seed=0):
+    """Recorder, controller (phi1) and plant in lockstep as three processes; the parameter client sets ``formula``
+    to each ``value`` of ``requests`` once the run's ground truth reaches its step ``k``. The bag and the answers
+    (SetResult each).
+
+    The plant starts paced (a step per second, waiting for every packet) and is set to lockstep
+    (``time_scale`` 0) once the client hears its first ground truth: a lockstep run is over in a second or two,
+    sooner than the client's subscription may be matched on a loaded machine. With ``late_packet: wait`` the
+    pacing changes no state (the same run as lockstep throughout)."""
+    from rclpy.parameter_client import AsyncParameterClient
+
+    bag = tmp_path / name
+    graph.start(f"{name}_recorder", "recorder", bag=bag, use_sim_time=True)
+    graph.start(f"{name}_controller", "controller", abstraction=abstraction_path, formula="phi1", use_sim_time=True)
+    answers = []
+
+    def wait(future, what):
+        end = time.monotonic() + 60
+        while not future.done():
+            assert time.monotonic() < end, f"no answer to {what} within 60 s"
+            time.sleep(0.005)
+        return future.result()
+
+    with ParameterClient("/controller", graph.domain_id, period_ns=P_NS) as client:
+        client.wait_ready()
+        wait(client.client.get_parameters(["formula"]), "get formula")  # the reply path matched before the run
+        graph.start(f"{name}_plant", "plant", abstraction=abstraction_path, steps=steps, seed=seed,
+                    disturbance="uniform", time_scale=20.0, late_packet="wait", formula="phi1", packet_timeout=20.0)
+        plant = AsyncParameterClient(client.node, "/plant")
+        client.wait_for_step(0)
+        res = wait(plant.set_parameters([Parameter("time_scale", value=0.0)]), "set the plant's time_scale")
+        assert res.results[0].successful, res.results[0].reason
+        for k, value in requests:
+            client.wait_for_step(k)
+            answers.append(client.set("formula", value))
+        graph.expect_ok(f"{name}_plant", f"{name}_controller", f"{name}_recorder")
+    return bag, answers
+
+
+def test_networked_switches_phi1_phi3_phi2_at_safe_points_and_equal_offline(
+        graph, tmp_path, paper_scenario, paper_abstraction, paper_abstraction_path):
+    from ncs_ltl import cli
+    from ncs_ltl.commands.report import make_report
+
+    ab = paper_abstraction
+    bag, answers = _networked(graph, tmp_path, paper_abstraction_path, STEPS, [(500, "phi3"), (1100, "phi2")])
+    assert [a.successful for a in answers] == [True, True], [a.reason for a in answers]
+    run = load_run(bag)
+    X, U = run.trajectory()
+    assert X.shape[0] == STEPS + 1
+    records, problems = recorded_switches(run.infos, run.controller_instances)
+    assert problems == [] and [r.formula for r in records] == [PHI3, PHI2] and all(r.accepted for r in records)
+    assert 500 <= records[0].step and records[0].took_over is not None and records[1].took_over is not None
+    assert records[0].took_over < records[1].step <= records[1].took_over <= STEPS
+    assert run.comm_steps.tolist().count(records[0].took_over) == 1  # a switch is a communication step
+    assert records[1].took_over in run.comm_steps.tolist()
+
+    # The independent check, from the bag's records alone: each segment's tubes from its own start, its trace
+    # against its own formula, the switch at a safe point (its start region reached at a junction).
+    ctrl_info = run.controller_info()
+    segments = segments_of(PHI1, ctrl_info["plan"]["prefix"], ctrl_info["plan"]["cycle"], records)
+    chk = verify_switched_run(paper_scenario, ab, segments, X, run.comm_steps)
+    assert len(chk.segments) == 3 and not chk.problems, chk.problems
+    for s in chk.segments:
+        assert s.check.tube_exits == 0 and s.check.trace_violations == 0 and s.switch_problem is None
+        assert s.check.obstacle_hits == 0 and s.check.outer_exits == 0
+    assert [s.formula for s in chk.segments] == [PHI1, PHI3, PHI2]
+    assert chk.segments[-1].check.accepted is not False
+
+    # The offline run given the same requests, decided at the steps the bag says: the same run, bit for bit.
+    sim = simulate(paper_scenario, ab, plan(ab, PHI1), STEPS, "uniform", 0, switches=[r.as_request() for r in records])
+    assert run.comm_steps.tolist() == sim.comm_steps.tolist()
+    np.testing.assert_array_equal(X, sim.states)
+    np.testing.assert_array_equal(U, sim.inputs)
+    assert [(r.step, r.took_over, r.cycle) for r in sim.switches] == [(r.step, r.took_over, r.cycle) for r in records]
+
+    # The report splits the run at the switches: per segment, its transmissions and its checks.
+    rep = make_report(bag, draw=False)
+    assert rep.ok, rep.problems
+    assert [r.formula for r in rep.segments] == [PHI1, PHI3, PHI2] and len(rep.switches) == 2
+    assert [r.step for r in rep.segments] == [0, records[0].took_over, records[1].took_over]
+    comm = run.comm_steps
+    assert [r.transmissions for r in rep.segments] == [
+        int(((comm >= a) & (comm < b)).sum()) for a, b in zip([0, records[0].took_over, records[1].took_over],
+                                                               [records[0].took_over, records[1].took_over, STEPS + 1])]
+    assert sum(r.transmissions for r in rep.segments) == rep.transmissions == sim.transmissions
+    assert all(r.tube_exits == 0 and r.trace_violations == 0 and r.switch_ok for r in rep.segments)
+    assert rep.tube_exits == 0 and rep.trace_consistent and rep.lower_bound <= rep.transmissions
+    assert cli.main(["report", str(bag), "--no-figure"]) == 0
+
+
+def test_networked_refused_formula_leaves_the_run_bit_identical(
+        graph, tmp_path, paper_scenario, paper_abstraction, paper_abstraction_path):
+    steps = 600
+    bad = [("p1 & (", "does not parse"), ("G F p9", "unknown proposition"), ("F p3 & X p4", "not stutter-invariant"),
+           ("F G p1 & F G p2", "unsatisfiable")]
+    bag, answers = _networked(graph, tmp_path, paper_abstraction_path, steps, [(200, v) for v, _ in bad])
+    for (value, why), a in zip(bad, answers):
+        assert not a.successful and why in a.reason, (value, a.reason)
+    run = load_run(bag)
+    records, problems = recorded_switches(run.infos, run.controller_instances)
+    assert problems == [] and len(records) == len(bad) and not any(r.accepted for r in records)
+    sim = simulate(paper_scenario, paper_abstraction, plan(paper_abstraction, PHI1), steps, "uniform", 0)
+    X, U = run.trajectory()
+    assert run.comm_steps.tolist() == sim.comm_steps.tolist()
+    np.testing.assert_array_equal(X, sim.states)
+    np.testing.assert_array_equal(U, sim.inputs)
+    pk = run.packets_by_step()
+    assert [pk[k].l_star for k in sim.comm_steps] == sim.l_star.tolist()
