@@ -32,7 +32,7 @@ from ncs_ltl.planning import plan  # noqa: E402
 from ncs_ltl.ros import messages as M  # noqa: E402
 from ncs_ltl.ros.bag import load_run  # noqa: E402
 from ncs_ltl.ros.network import NodeGraph, free_domain_id  # noqa: E402
-from ncs_ltl.ros.param_client import ParameterClient  # noqa: E402
+from ncs_ltl.ros.param_client import run_with_requests  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, simulate, verify_switched_run  # noqa: E402
 from ncs_ltl.simulation.switches import recorded_switches, segments_of  # noqa: E402
 
@@ -174,41 +174,12 @@ STEPS = 1600
 
 
 def _networked(graph, tmp_path, abstraction_path, steps, requests, *, name="bag", seed=0):
-    """Recorder, controller (phi1) and plant in lockstep as three processes; the parameter client sets ``formula``
-    to each ``value`` of ``requests`` once the run's ground truth reaches its step ``k``. The bag and the answers
-    (SetResult each).
-
-    The plant starts paced (a step per second, waiting for every packet) and is set to lockstep
-    (``time_scale`` 0) once the client hears its first ground truth: a lockstep run is over in a second or two,
-    sooner than the client's subscription may be matched on a loaded machine. With ``late_packet: wait`` the
-    pacing changes no state (the same run as lockstep throughout)."""
-    from rclpy.parameter_client import AsyncParameterClient
-
+    """A lockstep run (recorder, controller on phi1, plant) whose formula the parameter client sets to each
+    ``value`` of ``requests`` at step ``k`` (:func:`ncs_ltl.ros.param_client.run_with_requests`): the bag and the
+    answers."""
     bag = tmp_path / name
-    graph.start(f"{name}_recorder", "recorder", bag=bag, use_sim_time=True)
-    graph.start(f"{name}_controller", "controller", abstraction=abstraction_path, formula="phi1", use_sim_time=True)
-    answers = []
-
-    def wait(future, what):
-        end = time.monotonic() + 60
-        while not future.done():
-            assert time.monotonic() < end, f"no answer to {what} within 60 s"
-            time.sleep(0.005)
-        return future.result()
-
-    with ParameterClient("/controller", graph.domain_id, period_ns=P_NS) as client:
-        client.wait_ready()
-        wait(client.client.get_parameters(["formula"]), "get formula")  # the reply path matched before the run
-        graph.start(f"{name}_plant", "plant", abstraction=abstraction_path, steps=steps, seed=seed,
-                    disturbance="uniform", time_scale=20.0, late_packet="wait", formula="phi1", packet_timeout=20.0)
-        plant = AsyncParameterClient(client.node, "/plant")
-        client.wait_for_step(0)
-        res = wait(plant.set_parameters([Parameter("time_scale", value=0.0)]), "set the plant's time_scale")
-        assert res.results[0].successful, res.results[0].reason
-        for k, value in requests:
-            client.wait_for_step(k)
-            answers.append(client.set("formula", value))
-        graph.expect_ok(f"{name}_plant", f"{name}_controller", f"{name}_recorder")
+    answers, _ = run_with_requests(graph, abstraction_path, bag, steps, P_NS, requests, seed=seed)
+    graph.expect_ok("plant", "controller", "recorder")
     return bag, answers
 
 
@@ -282,3 +253,47 @@ def test_networked_refused_formula_leaves_the_run_bit_identical(
     np.testing.assert_array_equal(U, sim.inputs)
     pk = run.packets_by_step()
     assert [pk[k].l_star for k in sim.comm_steps] == sim.l_star.tolist()
+
+
+FLOOD = ["phi2", "G(F p1 & F p3)", "p1 & (", "phi3", "G F p9", "F p4 & F G p1", "F p3 & X p4", "phi1"]
+
+
+def test_networked_flood_leaves_at_most_one_pending_switch_the_last_accepted(
+        graph, tmp_path, paper_scenario, paper_abstraction, paper_abstraction_path):
+    """100 formula changes a second for the whole lockstep run, without waiting for answers."""
+    ab = paper_abstraction
+    bag = tmp_path / "flood_bag"
+    _, flooded = run_with_requests(graph, paper_abstraction_path, bag, STEPS, P_NS, flood=FLOOD)
+    graph.expect_ok("plant", "controller", "recorder")
+    run = load_run(bag)
+    records, problems = recorded_switches(run.infos, run.controller_instances)
+    assert problems == [] and len(records) == len(flooded) >= 10
+    assert [r.accepted for r in records] == flooded                     # each answer is its record's verdict
+    assert [r.formula for r in records if not r.accepted] == [
+        f for f, ok in zip((FLOOD[i % len(FLOOD)] for i in range(len(records))), flooded) if not ok]
+    # A plan takes over only as the last request accepted by then: an older pending one never switches after a
+    # newer was accepted (the one pending switch is replaced, not queued).
+    accepted = [r for r in records if r.accepted]
+    switched = [r for r in accepted if r.took_over is not None]
+    assert switched, "no switch in the whole run"
+    for r in switched:
+        assert max(q.request for q in accepted if q.step <= r.took_over) == r.request, r
+    # After each request, as the controller announced it: the one pending switch is the last accepted (or none).
+    last_accepted = None
+    announced = [v for node, event, v in run.infos if node == "controller" and event == "switch_request"]
+    assert [v["record"]["request"] for v in announced] == [r.request for r in records]
+    for v in announced:
+        if v["record"]["accepted"]:
+            last_accepted = v["record"]["request"]
+            assert v["pending"] == last_accepted
+        else:
+            assert v["pending"] in (None, last_accepted)
+    # ... and the run is the offline run given the same requests: bit for bit, each segment checked.
+    X, U = run.trajectory()
+    sim = simulate(paper_scenario, ab, plan(ab, PHI1), STEPS, "uniform", 0, switches=[r.as_request() for r in accepted])
+    assert run.comm_steps.tolist() == sim.comm_steps.tolist()
+    np.testing.assert_array_equal(X, sim.states)
+    ctrl_info = run.controller_info()
+    segments = segments_of(PHI1, ctrl_info["plan"]["prefix"], ctrl_info["plan"]["cycle"], records)
+    chk = verify_switched_run(paper_scenario, ab, segments, X, run.comm_steps)
+    assert not chk.problems and all(s.check.tube_exits == 0 and s.check.trace_violations == 0 for s in chk.segments)

@@ -156,6 +156,65 @@ class ParameterClient:
         self.close()
 
 
+def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period_ns: int,
+                      requests: Sequence[tuple[int, Any]] = (), *, formula: str = "phi1", seed: int = 0, name: str = "", flood: Sequence[Any] = (),
+                      flood_rate: float = 100.0, timeout: float = 300.0) -> tuple[list[SetResult], list[bool]]:
+    """A lockstep run of recorder, controller and plant on ``graph`` whose controller's ``formula`` is set while it runs.
+
+    Each ``(k, value)`` of ``requests`` is set (and answered) once the run's
+    ground truth reaches step ``k``. ``flood`` values, if given, are sent
+    cyclically at ``flood_rate`` per second without waiting for the answers,
+    from step 0 until the plant's last step (after the ``requests``).
+
+    The plant starts paced (one step per second, waiting for every packet) and
+    is set to lockstep (``time_scale`` 0) once the client hears its first ground
+    truth: a lockstep run can be over before the client's subscription is
+    matched on a loaded machine. With ``late_packet: wait`` the pacing changes
+    no state. The processes are ``<name>recorder``, ``<name>controller`` and
+    ``<name>plant``; ``period_ns`` is the scenario's step (``messages.step_period_ns``); the caller checks their exit codes (``graph.wait``).
+
+    Returns
+    -------
+    answers : list of SetResult
+        One per request, in order.
+    flooded : list of bool
+        The flood's answers (accepted or refused), in the order sent.
+    """
+    graph.start(f"{name}recorder", "recorder", bag=bag, use_sim_time=True)
+    graph.start(f"{name}controller", "controller", abstraction=abstraction, formula=formula, use_sim_time=True)
+    end = time.monotonic() + timeout
+
+    def wait(future: Any, what: str) -> Any:
+        while not future.done():
+            if time.monotonic() > end:
+                raise NetworkError(f"no answer to {what} within {timeout:g} s")
+            time.sleep(0.002)
+        return future.result()
+
+    answers: list[SetResult] = []
+    futures: list[Any] = []
+    with ParameterClient("/controller", graph.domain_id, period_ns=period_ns) as client:
+        client.wait_ready()
+        wait(client.client.get_parameters(["formula"]), "getting formula")  # the reply path matched before the run
+        graph.start(f"{name}plant", "plant", abstraction=abstraction, steps=steps, seed=seed, disturbance="uniform",
+                    time_scale=20.0, late_packet="wait", formula=formula, packet_timeout=20.0)
+        plant = AsyncParameterClient(client.node, "/plant")
+        client.wait_for_step(0, timeout)
+        res = wait(plant.set_parameters([Parameter("time_scale", value=0.0)]), "setting the plant's time_scale")
+        if not res.results[0].successful:
+            raise NetworkError(f"the plant refused time_scale 0: {res.results[0].reason}")
+        for k, value in requests:
+            client.wait_for_step(k, timeout)
+            answers.append(client.set("formula", value))
+        i = 0
+        while flood and graph.running(f"{name}plant") and client.step < steps and time.monotonic() < end:
+            futures.append(client.set_async("formula", flood[i % len(flood)]))
+            i += 1
+            time.sleep(1.0 / flood_rate)
+        flooded = [bool(wait(f, "a flooded request").results[0].successful) for f in futures]
+    return answers, flooded
+
+
 def _value(text: str) -> Any:
     """A parameter value from the command line, as ``ros2 param set`` reads it (YAML)."""
     from .params import load_yaml_text
