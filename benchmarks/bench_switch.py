@@ -18,7 +18,17 @@ Prints three tables:
    run by ``verify_switched_run`` (safe switches, 0 tube exits, 0 trace
    violations per segment);
 3. **packets**: controller time per packet, the plain controller against the
-   switching one with no request and with a switch pending (the cut scan).
+   switching one with no request and with a switch pending (the cut scan);
+4. **network re-plan** (``--network``): lockstep runs of the three ROS nodes
+   as processes, the formula set by a parameter client
+   (:func:`ncs_ltl.ros.param_client.run_with_requests`, what ``ros2 param set``
+   does): the time from the request to its acceptance at the client (the
+   service round trip, the controller's decision included) and at the
+   controller alone, the steps from acceptance to the switch; and the flood
+   (100 formula changes a second, without waiting for the answers, for the
+   whole run) against the same run without requests: the plant's state ->
+   packet round trip median, and whether each networked run equals the
+   offline one given the same requests.
 
 The 16-region system is this benchmark's own (not a scenario file of the
 project): the example's dynamics, sets and outer box without obstacles, and a
@@ -37,12 +47,14 @@ freeze, so a rare spike in the max column can be a collection.
 
 Usage::
 
-    .venv/bin/python benchmarks/bench_switch.py [--runs 8] [--grid-abstraction FILE] [--no-grid]
+    .venv/bin/python benchmarks/bench_switch.py [--runs 8] [--grid-abstraction FILE] [--no-grid] \
+        [--network [--network-runs 3]]
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -196,6 +208,75 @@ def packet_times(sc, ab, repeat: int = 5) -> list[list[str]]:
     return rows
 
 
+NETWORK_SEQUENCES = {"example": ("phi1", "phi3", "phi2"), "grid16": ("gA", "gB", "gC")}
+FLOOD = ["phi2", "G(F p1 & F p3)", "p1 & (", "phi3", "G F p9", "F p4 & F G p1", "F p3 & X p4", "phi1"]
+
+
+def network_tables(systems: list[tuple], runs: int, gap: int) -> tuple[list[list[str]], list[list[str]]]:
+    """Table 4 (see the module docstring): ``systems`` = (name, scenario, abstraction, abstraction file, names)."""
+    import tempfile
+
+    from ncs_ltl.ros.bag import load_run
+    from ncs_ltl.ros.messages import step_period_ns
+    from ncs_ltl.ros.network import NodeGraph, free_domain_id
+    from ncs_ltl.ros.param_client import run_with_requests
+    from ncs_ltl.simulation.switches import recorded_switches
+
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    tmp = Path(tempfile.mkdtemp(prefix="bench_switch_net_"))
+    replan, flood = [], []
+
+    def one(name, path, sc, steps, formula, requests=(), flooding=()):
+        bag = tmp / f"{name}_{len(list(tmp.iterdir()))}"
+        with NodeGraph(free_domain_id(), tmp) as g:
+            answers, flooded = run_with_requests(g, path, bag, steps, step_period_ns(sc.model.period), requests,
+                                                 formula=formula, flood=flooding)
+            codes = {n: g.wait(n, 300) for n in ("plant", "controller", "recorder")}
+        if any(codes.values()):
+            raise RuntimeError(f"{name}: exit codes {codes} (logs in {tmp})")
+        run = load_run(bag)
+        records, problems = recorded_switches(run.infos, run.controller_instances)
+        return answers, flooded, run, records
+
+    def same_offline(sc, ab, formula, steps, run, records) -> bool:
+        sim = simulate(sc, ab, plan(ab, formula), steps, "uniform", 0,
+                       switches=[r.as_request() for r in records if r.accepted])
+        return run.comm_steps.tolist() == sim.comm_steps.tolist() and np.array_equal(run.trajectory()[0], sim.states)
+
+    for system, sc, ab, path, names in systems:
+        seq = NETWORK_SEQUENCES["grid16" if system.startswith("grid16") else "example"]
+        formulas = [names.get(n, n) for n in seq]
+        steps = gap * len(seq) - 100
+        rtt, dec, to, equal = [[] for _ in seq[1:]], [[] for _ in seq[1:]], [[] for _ in seq[1:]], 0
+        for _ in range(runs):
+            answers, _, run, records = one(system.split()[0], path, sc, steps, formulas[0],
+                                           [(gap * (i + 1) - 200, f) for i, f in enumerate(formulas[1:])])
+            equal += int(same_offline(sc, ab, formulas[0], steps, run, records))
+            for i, (a, rec) in enumerate(zip(answers, records)):
+                rtt[i].append(a.round_trip_s)
+                dec[i].append(rec.decide_s)
+                if rec.took_over is not None:
+                    to[i].append(rec.took_over - rec.step)
+        for i in range(len(seq) - 1):
+            worst = 1e3 * max(rtt[i])
+            replan.append([system, f"{seq[i]} -> {seq[i + 1]}", f"{gap * (i + 1) - 200}", str(len(rtt[i])),
+                           _ms(rtt[i]), _ms(dec[i]), _spread(to[i]), "ok" if worst <= TARGET_MS else "MISSED",
+                           f"{equal}/{runs}" if i == 0 else ""])
+        if not system.startswith("grid16"):
+            for label, flooding in (("no requests", ()), ("flood, 100 changes/s", FLOOD)):
+                meds, p99s, sent, eq = [], [], [], 0
+                for _ in range(runs):
+                    _, flooded, run, records = one(system, path, sc, 1600, formulas[0], flooding=flooding)
+                    c = run.info("plant", "done")["counters"]["round_trip_ms"]
+                    meds.append(c["median"])
+                    p99s.append(c["p99"])
+                    sent.append(len(flooded))
+                    eq += int(same_offline(sc, ab, formulas[0], 1600, run, records))
+                flood.append([system, label, str(runs), f"{np.median(meds):.3f}", f"{min(meds):.3f}",
+                              f"{max(meds):.3f}", f"{np.median(p99s):.3f}", _spread(sent), f"{eq}/{runs}"])
+    return replan, flood
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=8, help="runs per sequence (seeds 0..runs-1)")
@@ -204,6 +285,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--grid-abstraction", help="the 16-region system's abstraction file (built when omitted)")
     ap.add_argument("--save-grid", help="save the 16-region abstraction built here to this file")
     ap.add_argument("--no-grid", action="store_true", help="skip the 16-region system")
+    ap.add_argument("--network", action="store_true", help="also table 4: the ROS nodes as processes")
+    ap.add_argument("--network-runs", type=int, default=3, help="networked runs per row of table 4")
+    ap.add_argument("--network-only", action="store_true", help="only table 4")
     args = ap.parse_args(argv)
     from ncs_ltl.abstraction.build import build_abstraction
     from ncs_ltl.abstraction.system import load_abstraction, save_abstraction
@@ -227,6 +311,29 @@ def main(argv: list[str] | None = None) -> int:
         n_tr = sum(1 for a, b in ts.edges if a != b)
         n_loop = sum(1 for a, b in ts.edges if a == b)
         systems.append((f"grid16 ({n_tr} tr., {n_loop} loops)", gsc, gab, GRID_FORMULAS, GRID_SEQUENCES))
+    if args.network or args.network_only:
+        import tempfile
+
+        files = []
+        for i, (name, s, a, names, _) in enumerate(systems):
+            given = args.abstraction if i == 0 else args.grid_abstraction
+            if not given:
+                given = str(Path(tempfile.mkdtemp(prefix="bench_switch_ab_")) / "abstraction.json")
+                save_abstraction(a, given)
+            files.append((name, s, a, given, names))
+        replan, flood = network_tables(files, args.network_runs, args.gap)
+        print(f"4a. network re-plan: lockstep runs of the ROS nodes, the formula set by a parameter client at the "
+              f"'asked k' ({args.network_runs} runs; ms median/max; 'client' = request -> acceptance at the client, "
+              f"'controller' = the decision alone; target {TARGET_MS:.0f} ms on the client's max)")
+        print(aligned(["system", "switch", "asked k", "requests", "client ms", "controller ms", "steps to switch",
+                       "target", "= offline"], replan, left=2))
+        print("\n4b. flood: 100 formula changes a second for the whole 1,600-step lockstep run (answers not waited "
+              "for), against the same run without requests: the plant's state -> packet round trip (ms)")
+        print(aligned(["system", "requests", "runs", "median", "min of medians", "max of medians", "p99",
+                       "sent", "= offline"], flood, left=2))
+        if args.network_only:
+            return 0
+        print()
     t_rows, s_rows = [], []
     for name, s, a, names, seqs in systems:
         for seq in seqs:

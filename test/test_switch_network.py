@@ -297,3 +297,33 @@ def test_networked_flood_leaves_at_most_one_pending_switch_the_last_accepted(
     segments = segments_of(PHI1, ctrl_info["plan"]["prefix"], ctrl_info["plan"]["cycle"], records)
     chk = verify_switched_run(paper_scenario, ab, segments, X, run.comm_steps)
     assert not chk.problems and all(s.check.tube_exits == 0 and s.check.trace_violations == 0 for s in chk.segments)
+
+
+def test_param_set_from_a_shell_fails_with_the_reason_under_a_namespace_too(graph, paper_abstraction,
+                                                                            paper_abstraction_path):
+    """``python -m ncs_ltl.ros.param_client NODE formula VALUE`` (what ``ros2 param set`` does): exit 1 and the
+    controller's reason for every kind of bad formula, exit 0 for a good one; the same for ``/robot1/controller``."""
+    import subprocess
+    import sys
+
+    graph.start("controller", "controller", abstraction=paper_abstraction_path, formula="phi1", match_timeout=900.0)
+    graph.start("robot1", "controller", namespace="robot1", abstraction=paper_abstraction_path, formula="phi2",
+                match_timeout=900.0)
+
+    def param_set(node, value):
+        p = subprocess.run([sys.executable, "-m", "ncs_ltl.ros.param_client", node, "formula", value],
+                           env=graph.env, capture_output=True, text=True, timeout=120)
+        return p.returncode, p.stdout.strip(), p.stderr.strip()
+
+    bad = _bad_requests(paper_abstraction)
+    for node, requests in (("/controller", bad), ("/robot1/controller", bad[1:2])):
+        for value, why in requests:
+            rc, out, err = param_set(node, value)
+            assert rc == 1 and why in err and "refused" in err and err.startswith("ncs-ltl-param: error: "), \
+                (node, value, rc, out, err)
+            assert len(err.splitlines()) == 1 and "Traceback" not in err
+        rc, out, err = param_set(node, "F p3 & F G p4")
+        assert (rc, out) == (0, "set"), (node, rc, out, err)
+    rc, out, err = param_set("/nobody", "phi1")
+    assert rc == 2 and "no parameter services" in err
+    assert graph.running("controller") and graph.running("robot1")
