@@ -158,7 +158,7 @@ class ParameterClient:
 
 def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period_ns: int,
                       requests: Sequence[tuple[int, Any]] = (), *, formula: str = "phi1", seed: int = 0, name: str = "", flood: Sequence[Any] = (),
-                      flood_rate: float = 100.0, timeout: float = 300.0) -> tuple[list[SetResult], list[bool]]:
+                      flood_rate: float = 100.0, timeout: float = 300.0) -> tuple[list[SetResult], list[bool | None]]:
     """A lockstep run of recorder, controller and plant on ``graph`` whose controller's ``formula`` is set while it runs.
 
     Each ``(k, value)`` of ``requests`` is set (and answered) once the run's
@@ -177,8 +177,9 @@ def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period
     -------
     answers : list of SetResult
         One per request, in order.
-    flooded : list of bool
-        The flood's answers (accepted or refused), in the order sent.
+    flooded : list of bool or None
+        The flood's answers (accepted or refused), in the order sent; None for
+        the last ones if the controller exited (the run over) before answering.
     """
     graph.start(f"{name}recorder", "recorder", bag=bag, use_sim_time=True)
     graph.start(f"{name}controller", "controller", abstraction=abstraction, formula=formula, use_sim_time=True)
@@ -207,11 +208,20 @@ def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period
             client.wait_for_step(k, timeout)
             answers.append(client.set("formula", value))
         i = 0
-        while flood and graph.running(f"{name}plant") and client.step < steps and time.monotonic() < end:
+        while flood and graph.running(f"{name}plant") and client.step < steps - 50 and time.monotonic() < end:
             futures.append(client.set_async("formula", flood[i % len(flood)]))
             i += 1
             time.sleep(1.0 / flood_rate)
-        flooded = [bool(wait(f, "a flooded request").results[0].successful) for f in futures]
+        flooded: list[bool | None] = []
+        gone = None  # when the controller was first seen to have exited
+        for f in futures:  # an answer lost to the controller's exit at the run's end is None
+            while not f.done() and time.monotonic() < end:
+                if not graph.running(f"{name}controller"):
+                    gone = gone or time.monotonic()
+                    if time.monotonic() - gone > 2.0:  # the last replies had time to arrive
+                        break
+                time.sleep(0.002)
+            flooded.append(bool(f.result().results[0].successful) if f.done() else None)
     return answers, flooded
 
 
