@@ -89,12 +89,16 @@ from .common import (
     EXIT_GAVE_UP, Announcer, NcsNode, NodeParameterError, Param, file_param, finish_when, run_node, scenario_for,
 )
 
+NODE_DISTURBANCES = tuple(d for d in DISTURBANCES if d in ("zero", "uniform", "vertices", "adversarial"))
+
 PARAMS = (
     Param("abstraction", "out/abstraction.json",
           "abstraction file: its scenario is simulated when 'scenario' is empty; its SHA-256 must be the controller's"),
     Param("scenario", "", "scenario file ('' = the one stored in the abstraction)"),
     Param("steps", 800, "number of steps: states x_0 .. x_steps", minimum=0, maximum=1_000_000),
-    Param("disturbance", "uniform", "disturbance model", choices=tuple(DISTURBANCES)),
+    # The campaign's hostile models (blocking, slack, lookahead) mirror one plan's packets offline; the node offers
+    # the models that need at most the tube schedule, which it rebuilds from the controller's announcement.
+    Param("disturbance", "uniform", "disturbance model", choices=NODE_DISTURBANCES),
     Param("seed", 0, "seed of the disturbance draws", minimum=0, maximum=2 ** 63 - 1),
     Param("step_period", 0.0, "seconds per step at time_scale 1 (0 = the scenario's sampling period)",
           minimum=0, maximum=3600),
