@@ -263,15 +263,17 @@ def network_tables(systems: list[tuple], runs: int, gap: int) -> tuple[list[list
                            _ms(rtt[i]), _ms(dec[i]), _spread(to[i]), "ok" if worst <= TARGET_MS else "MISSED",
                            f"{equal}/{runs}" if i == 0 else ""])
         if not system.startswith("grid16"):
-            for label, flooding in (("no requests", ()), ("flood, 100 changes/s", FLOOD)):
-                meds, p99s, sent, eq = [], [], [], 0
-                for _ in range(runs):
+            got = {"no requests": ([], [], [], 0), "flood, 100 changes/s": ([], [], [], 0)}
+            for _ in range(runs):  # alternating, so that both see the same load of the shared machine
+                for label, flooding in (("no requests", ()), ("flood, 100 changes/s", FLOOD)):
+                    meds, p99s, sent, eq = got[label]
                     _, flooded, run, records = one(system, path, sc, 1600, formulas[0], flooding=flooding)
                     c = run.info("plant", "done")["counters"]["round_trip_ms"]
                     meds.append(c["median"])
                     p99s.append(c["p99"])
                     sent.append(len(flooded))
-                    eq += int(same_offline(sc, ab, formulas[0], 1600, run, records))
+                    got[label] = (meds, p99s, sent, eq + int(same_offline(sc, ab, formulas[0], 1600, run, records)))
+            for label, (meds, p99s, sent, eq) in got.items():
                 flood.append([system, label, str(runs), f"{np.median(meds):.3f}", f"{min(meds):.3f}",
                               f"{max(meds):.3f}", f"{np.median(p99s):.3f}", _spread(sent), f"{eq}/{runs}"])
     return replan, flood

@@ -196,7 +196,17 @@ def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period
     futures: list[Any] = []
     with ParameterClient("/controller", graph.domain_id, period_ns=period_ns) as client:
         client.wait_ready()
-        wait(client.client.get_parameters(["formula"]), "getting formula")  # the reply path matched before the run
+        # The reply path matched before the run: a request sent just after the service shows up can be lost
+        # (the server has not yet matched the client's reply reader), so ask again until one is answered.
+        while True:
+            probe = client.client.get_parameters(["formula"])
+            t_ask = time.monotonic()
+            while not probe.done() and time.monotonic() - t_ask < 2.0:
+                time.sleep(0.005)
+            if probe.done():
+                break
+            if time.monotonic() > end:
+                raise NetworkError(f"{client.target}: no answer to getting formula within {timeout:g} s")
         graph.start(f"{name}plant", "plant", abstraction=abstraction, steps=steps, seed=seed, disturbance="uniform",
                     time_scale=20.0, late_packet="wait", formula=formula, packet_timeout=20.0)
         plant = AsyncParameterClient(client.node, "/plant")
