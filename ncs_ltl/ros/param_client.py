@@ -157,8 +157,8 @@ class ParameterClient:
 
 
 def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period_ns: int,
-                      requests: Sequence[tuple[int, Any]] = (), *, formula: str = "phi1", seed: int = 0, name: str = "", flood: Sequence[Any] = (),
-                      flood_rate: float = 100.0, timeout: float = 300.0) -> tuple[list[SetResult], list[bool | None]]:
+                      requests: Sequence[tuple[int, Any]] = (), *, formula: str = "phi1", seed: int = 0,
+                      name: str = "", flood: Sequence[Any] = (), flood_rate: float = 100.0, timeout: float = 300.0) -> tuple[list[SetResult], list[bool | None]]:
     """A lockstep run of recorder, controller and plant on ``graph`` whose controller's ``formula`` is set while it runs.
 
     Each ``(k, value)`` of ``requests`` is set (and answered) once the run's
@@ -171,7 +171,8 @@ def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period
     truth: a lockstep run can be over before the client's subscription is
     matched on a loaded machine. With ``late_packet: wait`` the pacing changes
     no state. The processes are ``<name>recorder``, ``<name>controller`` and
-    ``<name>plant``; ``period_ns`` is the scenario's step (``messages.step_period_ns``); the caller checks their exit codes (``graph.wait``).
+    ``<name>plant``; ``period_ns`` is the scenario's step
+    (``messages.step_period_ns``); the caller checks their exit codes (``graph.wait``).
 
     Returns
     -------
@@ -185,12 +186,17 @@ def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period
     graph.start(f"{name}controller", "controller", abstraction=abstraction, formula=formula, use_sim_time=True)
     end = time.monotonic() + timeout
 
-    def wait(future: Any, what: str) -> Any:
-        while not future.done():
+    def answered(ask: Any, what: str) -> Any:
+        """The answer to ``ask()``, asked again every 2 s until one comes (idempotent requests only)."""
+        while True:
+            future = ask()
+            t_ask = time.monotonic()
+            while not future.done() and time.monotonic() - t_ask < 2.0:
+                time.sleep(0.005)
+            if future.done():
+                return future.result()
             if time.monotonic() > end:
                 raise NetworkError(f"no answer to {what} within {timeout:g} s")
-            time.sleep(0.002)
-        return future.result()
 
     answers: list[SetResult] = []
     futures: list[Any] = []
@@ -198,20 +204,13 @@ def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period
         client.wait_ready()
         # The reply path matched before the run: a request sent just after the service shows up can be lost
         # (the server has not yet matched the client's reply reader), so ask again until one is answered.
-        while True:
-            probe = client.client.get_parameters(["formula"])
-            t_ask = time.monotonic()
-            while not probe.done() and time.monotonic() - t_ask < 2.0:
-                time.sleep(0.005)
-            if probe.done():
-                break
-            if time.monotonic() > end:
-                raise NetworkError(f"{client.target}: no answer to getting formula within {timeout:g} s")
+        answered(lambda: client.client.get_parameters(["formula"]), "getting formula")
         graph.start(f"{name}plant", "plant", abstraction=abstraction, steps=steps, seed=seed, disturbance="uniform",
                     time_scale=20.0, late_packet="wait", formula=formula, packet_timeout=20.0)
-        plant = AsyncParameterClient(client.node, "/plant")
+        plant = AsyncParameterClient(client.node, f"{client.target.rsplit('/', 1)[0]}/plant")
         client.wait_for_step(0, timeout)
-        res = wait(plant.set_parameters([Parameter("time_scale", value=0.0)]), "setting the plant's time_scale")
+        res = answered(lambda: plant.set_parameters([Parameter("time_scale", value=0.0)]),
+                       "setting the plant's time_scale")
         if not res.results[0].successful:
             raise NetworkError(f"the plant refused time_scale 0: {res.results[0].reason}")
         for k, value in requests:
