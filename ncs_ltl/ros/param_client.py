@@ -158,8 +158,9 @@ class ParameterClient:
 
 def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period_ns: int,
                       requests: Sequence[tuple[int, Any]] = (), *, formula: str = "phi1", seed: int = 0,
-                      name: str = "", flood: Sequence[Any] = (), flood_rate: float = 100.0, timeout: float = 300.0) -> tuple[list[SetResult], list[bool | None]]:
-    """A lockstep run of recorder, controller and plant on ``graph`` whose controller's ``formula`` is set while it runs.
+                      name: str = "", flood: Sequence[Any] = (), flood_rate: float = 100.0,
+                      timeout: float = 300.0) -> tuple[list[SetResult], list[bool | None]]:
+    """A lockstep run of recorder, controller and plant whose controller's ``formula`` is set while it runs.
 
     Each ``(k, value)`` of ``requests`` is set (and answered) once the run's
     ground truth reaches step ``k``. ``flood`` values, if given, are sent
