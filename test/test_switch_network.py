@@ -269,10 +269,12 @@ def test_networked_flood_leaves_at_most_one_pending_switch_the_last_accepted(
     records, problems = recorded_switches(run.infos, run.controller_instances)
     answered = [a for a in flooded if a is not None]
     assert flooded[:len(answered)] == answered and len(answered) >= 50  # unanswered (the run over): only the last
-    assert problems == [] and len(answered) <= len(records) <= len(flooded)
-    assert [r.accepted for r in records[:len(answered)]] == answered   # each answer is its record's verdict
-    assert [r.formula for r in records[:len(answered)] if not r.accepted] == [
-        f for f, ok in zip((FLOOD[i % len(FLOOD)] for i in range(len(answered))), answered) if not ok]
+    # Requests answered after the run's last step are refused ("the run is over") without a record.
+    n = min(len(records), len(answered))
+    assert problems == [] and 50 <= len(records) <= len(flooded) and not any(answered[n:])
+    assert [r.accepted for r in records[:n]] == answered[:n]            # each answer is its record's verdict
+    assert [r.formula for r in records[:n] if not r.accepted] == [
+        f for f, ok in zip((FLOOD[i % len(FLOOD)] for i in range(n)), answered) if not ok]
     # A plan takes over only as the last request accepted by then: an older pending one never switches after a
     # newer was accepted (the one pending switch is replaced, not queued).
     accepted = [r for r in records if r.accepted]
