@@ -41,7 +41,8 @@ _TOP_KEYS = {"name", "description", "dynamics", "sets", "workspace", "regions", 
 _POLY_KEYS = {"box", "linf", "H", "b", "vertices"}
 _PROP_RE = re.compile(r"^[a-z_][a-z0-9_]*$")
 # Words Spot reads as operators or constants, which cannot name a proposition.
-_RESERVED = {"true", "false", "xor", "and", "or", "not", "implies", "equiv", "u", "r", "w", "m", "x", "f", "g", "e", "a"}
+_RESERVED = {"true", "false", "xor", "and", "or", "not", "implies", "equiv",
+             "u", "r", "w", "m", "x", "f", "g", "e", "a"}
 
 
 @dataclass(frozen=True)
@@ -71,10 +72,16 @@ class AbstractionSettings:
         sets the nominal's peak speed.
     nominal_speed : float
         Peak speed of the nominal trajectory in state units per second (per
-        step for a discrete model given without a period); 0 chooses it from
-        the input: ``speed_fraction / 4`` of the per-step displacement ``B U``
-        (0.75 per second on the example). A slower nominal gives longer
-        transitions but larger tubes, hence fewer transmissions.
+        step for a discrete model given without a period), the same for every
+        transition (slowed down when its tubes fail). 0, the default, is the
+        automatic pace: per transition, the speed that needs the fewest sends on
+        its own tubes, over a grid of multiples of ``speed_fraction / 4`` of the
+        per-step displacement ``B U`` (0.75 per second on the example; see
+        ``ncs_ltl/abstraction/build.py``).
+    max_transition_steps : int
+        Most steps ``L`` of one transition (0: no bound beyond the package's
+        limit); speeds that need more are not used, and a pair that no speed
+        within it joins is missing with that reason.
     max_cover_samples : int
         Most start samples tried per pair for Remark 2's cover of ``R_i``.
     second_stage : bool
@@ -102,6 +109,7 @@ class AbstractionSettings:
     planner_iterations: int = 300
     speed_fraction: float = 0.5
     nominal_speed: float = 0.0
+    max_transition_steps: int = 0
     max_cover_samples: int = 9
     second_stage: bool = True
     tube_weight: float = 1.0
@@ -227,10 +235,10 @@ def scenario_from_dict(raw: Any) -> Scenario:
     for key in ("U", "W", "Z"):
         if key not in sets:
             raise ScenarioError(f"sets.{key}: missing")
-    U = _polytope(sets["U"], f"sets.U", m)
-    W = _polytope(sets["W"], f"sets.W", n)
+    U = _polytope(sets["U"], "sets.U", m)
+    W = _polytope(sets["W"], "sets.W", n)
     z_weights = _tube_shape_spec(sets["Z"], n, m)  # Z: auto / {lqr: ...} is computed once the regions are known
-    Z = _polytope(sets["Z"], f"sets.Z", n) if z_weights is None else U
+    Z = _polytope(sets["Z"], "sets.Z", n) if z_weights is None else U
     for key, P in (("U", U), ("W", W), ("Z", Z)):
         if np.any(P.b <= 1e-12):
             raise ScenarioError(f"sets.{key}: must contain the origin in its interior")
@@ -506,6 +514,9 @@ def _settings(value: Any) -> AbstractionSettings:
         raise ScenarioError("abstraction.speed_fraction: must be in (0, 1]")
     if s.max_cover_samples < 1:
         raise ScenarioError("abstraction.max_cover_samples: must be at least 1")
+    if s.max_transition_steps not in (0,) and not 2 <= s.max_transition_steps <= limits.MAX_TRANSITION_STEPS:
+        raise ScenarioError(f"abstraction.max_transition_steps: must be 0 (no bound) or a number of steps "
+                            f"from 2 to {limits.MAX_TRANSITION_STEPS}, got {s.max_transition_steps}")
     if s.z_max_vertices < 2:
         raise ScenarioError("abstraction.z_max_vertices: must be at least 2")
     return s

@@ -117,7 +117,8 @@ def test_round_trip_is_exact(small_run):
         M.UNBOUND: {M.TOPIC_PACKET: 3},
         "plant cccccccccccccccc (run aaaaaaaaaaaaaaaa)": {M.TOPIC_RUN_INFO: 1},
     }
-    assert len(run.foreign_packets) == 3 and all(p.binding.controller == "bbbbbbbbbbbbbbbb" for p in run.foreign_packets)
+    assert len(run.foreign_packets) == 3
+    assert all(p.binding.controller == "bbbbbbbbbbbbbbbb" for p in run.foreign_packets)
 
 
 def test_rosbag2_layout_and_metadata(small_run):
@@ -178,7 +179,7 @@ def _writer_until_killed(path: Path, report_fd: int, seed: int) -> None:
 
 
 def test_a_writer_killed_at_10_random_moments_leaves_a_bag_a_plain_mcap_reader_reads(tmp_path):
-    """kill -9 at random moments: ``mcap.reader.make_reader(f).iter_messages()`` reads every committed message."""
+    """Kill -9 at random moments: ``mcap.reader.make_reader(f).iter_messages()`` reads every committed message."""
     from mcap.reader import make_reader
 
     rng = np.random.default_rng(11)

@@ -41,7 +41,7 @@ def toy_raw(z: str = "box", hexagon: bool = False) -> dict:
             "R1": {"proposition": "p1", "box": [[0, 1], [0, 1]]},
             "R2": {"proposition": "p2", "box": [[4, 5], [0, 1]]},
             "R3": {"proposition": "p3", "vertices": HEXAGON} if hexagon else {"proposition": "p3",
-                                                                               "box": [[2, 3], [3, 4]]},
+                                                                              "box": [[2, 3], [3, 4]]},
         },
         "x0": [0.3, 0.6],
         "horizon": 10,
@@ -219,8 +219,11 @@ def test_vertex_weights_are_convex_and_reproduce_the_state(name):
 
 # ---------------------------------------------------------------- packets
 def _rollout_in_tubes(sc, ab, plan, x, pk, n_sequences=40, seed=0):
-    """Apply the packet's inputs open loop under disturbance sequences of W's vertices (all of them for short
-    packets, random ones otherwise); every state must stay in its tube (taken straight from the abstraction)."""
+    """Apply the packet's inputs open loop under sequences of W's vertices: every state must stay in its tube.
+
+    All the disturbance sequences for short packets, random ones otherwise; the tubes are taken straight from
+    the abstraction.
+    """
     tubes = _tube_sequence(sc, ab, plan[0], plan[1], pk.next_comm_step + 1)
     V = sc.W.vertices
     l = pk.l_star
@@ -272,8 +275,10 @@ def test_packets_keep_the_state_in_its_tubes(toy, plan_name):
 
 
 def test_l_star_is_the_largest_safe_silence():
-    """eq. nextcom: a longer horizon only extends the packet, and one step beyond l* the reach set
-    (support sums computed here) would leave the tube."""
+    """eq. nextcom: a longer horizon only extends the packet, and one step beyond l* the reach set leaves the tube.
+
+    The reach set is checked by support sums computed here.
+    """
     sc, ab = toy_abstraction()
     plan = PLANS["cycle"]
     ctrl = SelfTriggeredController(ab, *plan, 10, scenario=sc)
@@ -311,7 +316,7 @@ def test_controller_is_a_pure_function_and_restarts_identically(tmp_path):
     for (k, x), p in zip(queries, first):
         for q in (a.packet(k, x), b.packet(k, x)):
             assert (q.k, q.next_comm_step, q.status, q.sample, q.pair, q.step) == (p.k, p.next_comm_step, p.status,
-                                                                                 p.sample, p.pair, p.step)
+                                                                                   p.sample, p.pair, p.step)
             assert np.array_equal(q.inputs, p.inputs) and np.array_equal(q.predicted, p.predicted)
 
 

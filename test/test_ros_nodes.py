@@ -224,7 +224,7 @@ def test_controller_node_answers_its_plant_like_the_core_controller(ctx, paper_s
     plant_info = {"run_id": RUN, "scenario_digest": paper_scenario.digest, "abstraction_sha256": ab_sha,
                   "period_ns": P_NS, "wait_for_recorder": False}
     probe.announce("plant", "waiting", {"run_id": "aaaaaaaaaaaaaaaa", **{**plant_info, "run_id": "aaaaaaaaaaaaaaaa",
-                                                                        "abstraction_sha256": "0" * 64}}, "1" * 16)
+                                                                         "abstraction_sha256": "0" * 64}}, "1" * 16)
     probe.announce("plant", "waiting", plant_info, PLANT)
     spin_until(executor, lambda: probe.heard("controller", "ready", run_id=RUN, packet_subscribers=1)
                and pub.get_subscription_count() >= 1)
@@ -345,8 +345,11 @@ def test_plant_node_applies_only_its_controllers_valid_packets(ctx, paper_scenar
 
 def test_plant_and_controller_nodes_match_simulate_with_the_adversary(ctx, paper_scenario, paper_abstraction,
                                                                       paper_abstraction_path):
-    """The adversarial disturbance needs the controller's tube schedule: the plant builds it from the plan
-    the controller announces, so the networked run still equals the offline one (phi3, H = 6 here)."""
+    """With the adversarial disturbance, the networked run still equals the offline one (phi3, H = 6 here).
+
+    The adversarial disturbance needs the controller's tube schedule: the plant builds it from the plan the
+    controller announces.
+    """
     from ncs_ltl.ros.controller_node import ControllerNode
     from ncs_ltl.ros.plant_node import PlantNode
 
