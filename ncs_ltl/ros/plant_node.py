@@ -532,6 +532,22 @@ class PlantNode(NcsNode):
         self._viz_key = f"{' '.join(prefix)} ({' '.join(cycle)})"
         return TubeTracker(sched, axes, start=start)
 
+    def _on_switch(self, values: dict[str, Any]) -> None:
+        """Its controller switched plans (a task switch): the current tube follows the new plan (visualisation only).
+
+        The steps between the switch and this announcement were drawn with the old plan's tubes; the report
+        checks the run from the bag's records, not from these markers.
+        """
+        new = values.get("new")
+        try:
+            prefix, cycle, step = new.get("prefix", []), new["cycle"], int(new["step"])
+            if not all(isinstance(r, str) for r in [*prefix, *cycle]) or not cycle or step < 0:
+                raise ValueError("not a plan")
+        except (AttributeError, KeyError, TypeError, ValueError):
+            self.get_logger().warning("a 'switch' announcement without a readable new plan: the tubes drawn stay")
+            return
+        self.viz_replan(prefix, cycle, step)
+
     def viz_replan(self, prefix: Sequence[str], cycle: Sequence[str], start_step: int) -> None:
         """Follow a new plan from ``start_step`` on (a task switch): the current tube and the margins are its tubes'."""
         if self.events is None or self.protocol is None:
@@ -629,6 +645,8 @@ class PlantNode(NcsNode):
             self._maybe_repair()
         elif node == "controller" and event == "done" and inst == (self.protocol.controller if self.protocol else ""):
             self.controller_done = True
+        elif node == "controller" and event == "switch" and inst == (self.protocol.controller if self.protocol else ""):
+            self._on_switch(values)
         elif node == "recorder":
             self.recorder_seen[inst] = time.monotonic()
             if event == "ready" and values.get("matched") and mine:
