@@ -4,7 +4,7 @@
 # give each node its own file.
 /**:
   ros__parameters:
-    # follow the plant's /clock (ROS time = the run's sim time t_k = k h), as nodes of a simulation do
+    # follow the plant's /clock (ROS time = the run's sim time t_k = k h), as simulation nodes do
     use_sim_time: true
     # abstraction file written by 'ncs-ltl abstract' [not empty; read-only once the node runs]
     abstraction: "out/abstraction.json"

@@ -39,6 +39,6 @@ def test_pep257(capsys):
     from ament_pep257.main import main
 
     rc = main(argv=["--convention", "numpy", "--add-ignore", *PEP257_IGNORE, "--", *PATHS])
-    out = capsys.readouterr().out
-    findings = [line for line in out.splitlines() if ": D" in line]
+    captured = capsys.readouterr()
+    findings = [line for line in (captured.out + captured.err).splitlines() if ": D" in line]
     assert rc == 0, f"pep257: {len(findings)} findings\n" + "\n".join(findings)

@@ -14,9 +14,6 @@ point; no controller code), and the transmissions against the offline
 from __future__ import annotations
 
 import json
-import threading
-import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,12 +28,14 @@ from ncs_ltl.control.switching import request_status  # noqa: E402
 from ncs_ltl.planning import plan  # noqa: E402
 from ncs_ltl.ros import messages as M  # noqa: E402
 from ncs_ltl.ros.bag import load_run  # noqa: E402
-from ncs_ltl.ros.network import NodeGraph, free_domain_id  # noqa: E402
 from ncs_ltl.ros.param_client import run_with_requests  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, simulate, verify_switched_run  # noqa: E402
 from ncs_ltl.simulation.switches import recorded_switches, segments_of  # noqa: E402
 
-from test_ros_nodes import P_NS, PLANT, RUN, Probe, _add, ctx, spin_until  # noqa: E402,F401  (ctx: a fixture)
+import test_ros_nodes  # noqa: E402
+from test_ros_nodes import P_NS, PLANT, RUN, Probe, _add, spin_until  # noqa: E402,F401
+
+ctx = test_ros_nodes.ctx  # a fixture of that module, used here too
 
 PHI1, PHI2, PHI3 = PAPER_FORMULAS["phi1"], PAPER_FORMULAS["phi2"], PAPER_FORMULAS["phi3"]
 PB = M.Binding(RUN, plant=PLANT)
@@ -168,15 +167,19 @@ def test_formula_set_at_run_time_is_decided_at_once_and_refusals_fail_with_the_r
 
 
 # ---------------------------------------------------------------- three processes: a parameter client sets it
-from test_integration import Graph, graph  # noqa: E402,F401  (graph: a fixture)
+import test_integration  # noqa: E402
+
+graph = test_integration.graph  # a fixture of that module, used here too
 
 STEPS = 1600
 
 
 def _networked(graph, tmp_path, abstraction_path, steps, requests, *, name="bag", seed=0):
-    """A lockstep run (recorder, controller on phi1, plant) whose formula the parameter client sets to each
-    ``value`` of ``requests`` at step ``k`` (:func:`ncs_ltl.ros.param_client.run_with_requests`): the bag and the
-    answers."""
+    """A lockstep run (recorder, controller on phi1, plant) whose formula a parameter client sets: bag, answers.
+
+    The client sets each ``value`` of ``requests`` at step ``k``
+    (:func:`ncs_ltl.ros.param_client.run_with_requests`).
+    """
     bag = tmp_path / name
     answers, _ = run_with_requests(graph, abstraction_path, bag, steps, P_NS, requests, seed=seed)
     graph.expect_ok("plant", "controller", "recorder")
@@ -228,7 +231,7 @@ def test_networked_switches_phi1_phi3_phi2_at_safe_points_and_equal_offline(
     comm = run.comm_steps
     assert [r.transmissions for r in rep.segments] == [
         int(((comm >= a) & (comm < b)).sum()) for a, b in zip([0, records[0].took_over, records[1].took_over],
-                                                               [records[0].took_over, records[1].took_over, STEPS + 1])]
+                                                              [records[0].took_over, records[1].took_over, STEPS + 1])]
     assert sum(r.transmissions for r in rep.segments) == rep.transmissions == sim.transmissions
     assert all(r.tube_exits == 0 and r.trace_violations == 0 and r.switch_ok for r in rep.segments)
     assert rep.tube_exits == 0 and rep.trace_consistent and rep.lower_bound <= rep.transmissions
@@ -305,8 +308,11 @@ def test_networked_flood_leaves_at_most_one_pending_switch_the_last_accepted(
 
 def test_param_set_from_a_shell_fails_with_the_reason_under_a_namespace_too(graph, paper_abstraction,
                                                                             paper_abstraction_path):
-    """``python -m ncs_ltl.ros.param_client NODE formula VALUE`` (what ``ros2 param set`` does): exit 1 and the
-    controller's reason for every kind of bad formula, exit 0 for a good one; the same for ``/robot1/controller``."""
+    """``python -m ncs_ltl.ros.param_client NODE formula VALUE``, what ``ros2 param set`` does.
+
+    Exit 1 and the controller's reason for every kind of bad formula, exit 0 for a good one; the same for
+    ``/robot1/controller``.
+    """
     import subprocess
     import sys
 

@@ -358,8 +358,10 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
 
 def _switches(run: Any, formula: str, prefix: tuple[str, ...], cycle: tuple[str, ...],
               steps: int) -> tuple[list[Any], list[Any], list[str]]:
-    """The run's switch records (its own controllers' announcements only), the segments they make, and what is
-    wrong with them (one line each)."""
+    """The run's switch records, the segments they make, and what is wrong with them (one line each).
+
+    The records come from the run's own controllers' announcements only.
+    """
     from ..simulation.switches import recorded_switches, segments_of
 
     records, problems = recorded_switches(run.infos, run.controller_instances)
@@ -374,8 +376,11 @@ def _switches(run: Any, formula: str, prefix: tuple[str, ...], cycle: tuple[str,
 
 def _check_segments(scenario: Any, ab: Any, segments: list[Any], X: np.ndarray,
                     comm: np.ndarray) -> tuple[Any, list[str], tuple[Any, ...]]:
-    """The independent check of a switched run (verify_switched_run): the run's totals as a RunCheck (the fields the
-    report of a run without switches has), one line per problem naming its segment, and the table's rows."""
+    """The independent check of a switched run (verify_switched_run).
+
+    Returns the run's totals as a RunCheck (the fields the report of a run without switches has), one line per
+    problem naming its segment, and the table's rows.
+    """
     from ..simulation import RunCheck, run_trace, verify_switched_run
     from ..simulation.switches import segment_rows
 
@@ -395,9 +400,11 @@ def _check_segments(scenario: Any, ab: Any, segments: list[Any], X: np.ndarray,
 
 
 def _same_document(run: Any, served_sha: str, ab: Any) -> bool:
-    """Whether the abstraction the controller served (the bag's copy, when its SHA-256 is the announced one) holds
-    the same abstraction as ``ab``, written differently (key order, spacing, escapes): the same data, not the same
-    bytes."""
+    """Whether the abstraction the controller served is ``ab`` written differently.
+
+    The served one is the bag's copy, when its SHA-256 is the announced one; written differently means key order,
+    spacing or escapes: the same data, not the same bytes.
+    """
     from ..abstraction.system import from_json_dict, to_json_dict
 
     data = run.bag.attachments.get("abstraction.json")
@@ -490,12 +497,13 @@ def run(args: argparse.Namespace) -> int:
                    None: ""}[rep.authenticated]),
         ("scenario", f"{rep.scenario}, abstraction {rep.abstraction_sha256[:12]}"),
         ("formula", f"{rep.formula}   (announced by the run's own controller)"),
-        ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle) + f")^w   H = {rep.horizon}, packets: {rep.strategy}"),
+        ("plan", " ".join(rep.prefix) + (" " if rep.prefix else "") + "(" + " ".join(rep.cycle)
+         + f")^w   H = {rep.horizon}, packets: {rep.strategy}"),
         ("steps", f"{rep.steps} steps, disturbance {rep.disturbance} (seed {rep.seed}), time scale {rep.time_scale:g}"
                   + (f", {rep.wall_time_s:.2f} s" if rep.wall_time_s is not None else "")),
         ("per task", describe_task(rep.task, rep.cycle[0] if len(set(rep.cycle)) == 1 else "")
-                     if not rep.segments else f"per segment (below): {len(rep.segments)} segments, "
-                     f"{len(rep.switches)} switch requests"),
+         if not rep.segments else f"per segment (below): {len(rep.segments)} segments, "
+         f"{len(rep.switches)} switch requests"),
         ("transmissions", f"{rep.transmissions} over k in [0, {rep.steps}]   periodic {rep.periodic} ({pct:.1f} %)"
                           + (f"   lower bound {rep.lower_bound}" if rep.lower_bound is not None else "")),
         ("", f"{rep.state_messages} state messages of the run in the bag, the plant sent "
@@ -505,7 +513,7 @@ def run(args: argparse.Namespace) -> int:
                 + "  ".join(f"{k}:{v}" for k, v in rep.l_star_histogram.items())) if ls else "no packets"),
         ("rejected", "; ".join(f"{n}: {_rejections(c)}" for n, c in rep.rejected.items()) or "unknown"),
         ("foreign", (f"{rep.foreign_total} messages not of this run, recorded and set apart: " + foreign[0])
-                    if foreign else "none"),
+         if foreign else "none"),
         *[("", line) for line in foreign[1:]],
         ("tubes", f"{rep.tube_exits} exits over {rep.steps + 1} steps (max violation {rep.max_tube_violation:.3g})"),
         ("workspace", f"{rep.obstacle_hits} obstacle hits, {rep.outer_exits} outer-set exits; "

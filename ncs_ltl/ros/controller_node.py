@@ -164,8 +164,10 @@ def load_plan(path: Path, abstraction: Any, formula: str) -> tuple[tuple[str, ..
 
 
 def read_switch_history(path: Path) -> tuple[list[Any], str | None]:
-    """The switch records in a bag of the run (its own controllers' announcements) or a JSON file, and the run id
-    of a bag (None for a JSON file: a list of records, or an object whose ``switches`` is one)."""
+    """The switch records in a bag of the run (its own controllers' announcements) or a JSON file, and its run id.
+
+    The run id is None for a JSON file (a list of records, or an object whose ``switches`` is one).
+    """
     from ..simulation.switches import recorded_switches
 
     where = f"parameter 'switch_history': {path}"
@@ -476,8 +478,11 @@ class ControllerNode(NcsNode):
                         lambda: self.announcer.announce("bye", {"run_id": self.run_id or ""}))
 
     def _holding(self) -> bool:
-        """A controller joining a run under way answers only once its packet writer is matched by the plant
-        and the run's recorders: a packet the recorder never heard would be missing from the bag."""
+        """Whether a controller joining a run under way must still wait before it answers.
+
+        It answers only once its packet writer is matched by the plant and the run's recorders: a packet the
+        recorder never heard would be missing from the bag.
+        """
         if not self.resume_mode:
             return False
         alive = sum(1 for t in self.recorder_seen.values() if time.monotonic() - t < 3.0)
@@ -620,7 +625,8 @@ class ControllerNode(NcsNode):
     def _restore_history(self) -> bool:
         """A resumed controller: the run's switch history from its bag, before its first answer (module docstring).
 
-        Returns False when the history contradicts this controller (the node then ends with one line)."""
+        Returns False when the history contradicts this controller (the node then ends with one line).
+        """
         bags = [Path(self.history_bag)] if self.history_bag is not None else \
             [Path(b) for i, b in self.recorder_bags.items()]
         for bag in bags:

@@ -176,7 +176,8 @@ def stream_run(scenario: Any, abstraction: Any, result: Any, bag: str | Path, *,
         try:
             import foxglove
         except ImportError:
-            raise NcsLtlError("--foxglove: needs foxglove-sdk, a dependency of ncs_ltl: reinstall the package") from None
+            raise NcsLtlError("--foxglove: needs foxglove-sdk, a dependency of ncs_ltl: reinstall the package") \
+                from None
         ctx = foxglove.Context()
         listener = _Listener()
         try:
@@ -203,7 +204,7 @@ def stream_run(scenario: Any, abstraction: Any, result: Any, bag: str | Path, *,
                 f"layout: foxglove/ncs_ltl.json)")
             if wait_client != 0:
                 say("foxglove: waiting for a client to subscribe" + (f" (up to {wait_client:g} s)"
-                                                                      if wait_client else " (Ctrl-C to stop)"))
+                                                                     if wait_client else " (Ctrl-C to stop)"))
                 listener.subscribed.wait(timeout=wait_client)
         t0 = time.monotonic()
         wall0 = time.time_ns()

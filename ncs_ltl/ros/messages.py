@@ -39,32 +39,38 @@ controller's packet writer, still gets the writer's recent history; the plant
 and the controller subscribe VOLATILE and see only what is new; ``clock`` is
 BEST_EFFORT depth 1, as ``rosgraph_msgs/Clock`` publishers are):
 
-===================  ==================================  =====  ==========  ==================================================
+===================  ==================================  =====  ==========  ===========================================
 topic (relative)     type                                depth  publisher   field meanings
-===================  ==================================  =====  ==========  ==================================================
-``ncs/state``        sensor_msgs/msg/JointState          1000   plant       a *transmission* of ``x_k`` (Algorithm 1 step 1):
-                                                                            only at ``k = 0``, at each requested communication
-                                                                            step, and again (same ``k``) when a packet was
-                                                                            rejected or timed out. ``name`` =
-                                                                            ``run_R/plant_P/x1..xn``, ``position`` = ``x_k``.
-``ncs/packet``       trajectory_msgs/msg/JointTrajectory 1000   controller  the answer to the state of step ``k`` (Algorithm 1
-                                                                            step 4): ``joint_names`` = ``run_R/ctl_C/u1..um``;
-                                                                            one point per step, ``points[l].effort`` =
-                                                                            ``u_{k+l}``, ``time_from_start`` = ``l h``,
-                                                                            ``l = 0..l*-1``; the next communication step is
+===================  ==================================  =====  ==========  ===========================================
+``ncs/state``        sensor_msgs/msg/JointState          1000   plant       a *transmission* of ``x_k`` (Algorithm 1
+                                                                            step 1): only at ``k = 0``, at each
+                                                                            requested communication step, and again
+                                                                            (same ``k``) when a packet was rejected or
+                                                                            timed out. ``name`` =
+                                                                            ``run_R/plant_P/x1..xn``, ``position`` =
+                                                                            ``x_k``.
+``ncs/packet``       trajectory_msgs/msg/JointTrajectory 1000   controller  the answer to the state of step ``k``
+                                                                            (Algorithm 1 step 4): ``joint_names`` =
+                                                                            ``run_R/ctl_C/u1..um``; one point per step,
+                                                                            ``points[l].effort`` = ``u_{k+l}``,
+                                                                            ``time_from_start`` = ``l h``, ``l =
+                                                                            0..l*-1``; the next communication step is
                                                                             ``k + l*`` = ``k + len(points)``.
-``ncs/ground_truth`` sensor_msgs/msg/JointState          1000   plant       the true state every step (*not* a transmission):
-                                                                            ``position`` = ``x_k``, ``effort`` = the input
-                                                                            ``u_k`` applied from ``k`` to ``k+1`` (empty at the
-                                                                            last step); names as on ``ncs/state``.
-``ncs/run_info``     diagnostic_msgs/msg/DiagnosticArray 100    all nodes   announcements: one status named ``ncs_ltl/<node>``,
-                                                                            ``message`` = event, ``hardware_id`` = the node's
-                                                                            instance, ``values`` = key/value strings (each value
+``ncs/ground_truth`` sensor_msgs/msg/JointState          1000   plant       the true state every step (*not* a
+                                                                            transmission): ``position`` = ``x_k``,
+                                                                            ``effort`` = the input ``u_k`` applied from
+                                                                            ``k`` to ``k+1`` (empty at the last step);
+                                                                            names as on ``ncs/state``.
+``ncs/run_info``     diagnostic_msgs/msg/DiagnosticArray 100    all nodes   announcements: one status named
+                                                                            ``ncs_ltl/<node>``, ``message`` = event,
+                                                                            ``hardware_id`` = the node's instance,
+                                                                            ``values`` = key/value strings (each value
                                                                             JSON): ``run_id``, digests, formula, plan,
-                                                                            counters. The plant's heartbeat (``alive``) comes
-                                                                            from a second writer of depth 1.
-``clock``            rosgraph_msgs/msg/Clock             1      plant       ``t_k``, at every step and with each heartbeat.
-===================  ==================================  =====  ==========  ==================================================
+                                                                            counters. The plant's heartbeat (``alive``)
+                                                                            comes from a second writer of depth 1.
+``clock``            rosgraph_msgs/msg/Clock             1      plant       ``t_k``, at every step and with each
+                                                                            heartbeat.
+===================  ==================================  =====  ==========  ===========================================
 
 The decoders accept any object with the message's attributes, so the same
 functions read live rclpy messages and messages decoded from a bag by
@@ -500,7 +506,8 @@ def packet_to_msg(k: int, inputs: np.ndarray, period_ns: int, binding: Binding, 
     points = []
     for l, u in enumerate(U):
         sec, nsec = stamp_of(l * period_ns)
-        points.append(JointTrajectoryPoint(effort=[float(v) for v in u], time_from_start=Duration(sec=sec, nanosec=nsec)))
+        points.append(JointTrajectoryPoint(effort=[float(v) for v in u],
+                                           time_from_start=Duration(sec=sec, nanosec=nsec)))
     msg.points = points
     return msg
 
@@ -515,8 +522,10 @@ def _info_tag(key: bytes, node: str, event: str, instance: str, pairs: Iterable[
 
 def info_to_msg(node: str, event: str, values: Mapping[str, Any], stamp_ns: int = 0, instance: str = "",
                 key: bytes | None = None) -> Any:
-    """A ``diagnostic_msgs/DiagnosticArray`` announcement; every value JSON-encoded (a run id of digits stays a
-    string), tagged with a key."""
+    """A ``diagnostic_msgs/DiagnosticArray`` announcement, tagged with a key.
+
+    Every value is JSON-encoded (a run id of digits stays a string).
+    """
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
     DiagnosticArray = message_class(TYPE_RUN_INFO)
@@ -548,7 +557,10 @@ def state_from_msg(msg: Any, period_ns: int, n: int | None = None) -> StateMsg:
 
 
 def packet_from_msg(msg: Any, period_ns: int, m: int | None = None) -> PacketMsg:
-    """Decode a JointTrajectory; raises :class:`MessageError` (malformed/nonfinite). ``binding`` is None when unbound."""
+    """Decode a JointTrajectory; raises :class:`MessageError` (malformed/nonfinite).
+
+    ``binding`` is None when unbound.
+    """
     k = _header_k(getattr(msg, "header", None), period_ns)
     binding, count = parse_names(getattr(msg, "joint_names", ()), "u")
     points = list(getattr(msg, "points", ()))

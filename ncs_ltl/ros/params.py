@@ -109,7 +109,7 @@ def config_text(node: str, params: Sequence[Param], sim_time: bool) -> str:
            "# Keyed '/**' so that it applies to the node under any namespace (-r __ns:=/robot1) and any name;",
            "# give each node its own file.", "/**:", "  ros__parameters:"]
     if sim_time:
-        out += ["    # follow the plant's /clock (ROS time = the run's sim time t_k = k h), as nodes of a simulation do",
+        out += ["    # follow the plant's /clock (ROS time = the run's sim time t_k = k h), as simulation nodes do",
                 "    use_sim_time: true"]
     for p in params:
         out += [f"    # {line}" for line in textwrap.wrap(f"{p.description} [{p.constraints()}]", 104,

@@ -136,6 +136,7 @@ TUBE_TOL = 1e-7
 
 SUMMARY = "The plant: simulates the disturbed system, sends its state when the controller asks, publishes /clock."
 
+
 class PlantProtocol:
     """The plant side of the exchange, without ROS: what to send, what to apply, when.
 
@@ -879,8 +880,11 @@ class PlantNode(NcsNode):
             self._send_state(resend=True)
 
     def _confirmed(self) -> bool:
-        """The end of the run has reached who needs it: a recorder of the run closed its bag; with no recorder
-        alive (recorders announce themselves every second), the controller announced its own end."""
+        """Whether the end of the run has reached who needs it.
+
+        Either a recorder of the run closed its bag, or, with no recorder alive (recorders announce themselves
+        every second), the controller announced its own end.
+        """
         if self.closed_by:
             return True
         if any(time.monotonic() - t < 3.0 for t in self.recorder_seen.values()):

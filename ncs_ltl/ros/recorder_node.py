@@ -264,7 +264,7 @@ class RecorderNode(NcsNode):
             self._foreign(f"{node} {values.get('instance', '?')} (bad or missing tag)", M.TOPIC_RUN_INFO)
             return
         if self.run_id is None and not self._closed and node == "plant" and run and (not self.params["run_id"]
-                                                               or run == self.params["run_id"]):
+                                                                                     or run == self.params["run_id"]):
             self._bind(run)
         if run != self.run_id or self.run_id is None:
             if self.run_id is not None:
@@ -353,8 +353,10 @@ class RecorderNode(NcsNode):
             self._close(f"bag incomplete after {self.params['done_timeout']:g} s: {missing}", EXIT_INCOMPLETE)
 
     def own_count(self, topic: str, who: set[str] | None = None) -> int:
-        """Messages of the run recorded on ``topic``: from the given instances, else from the run's own
-        (the plant instances that announced themselves, the controllers the plant paired with)."""
+        """Messages of the run recorded on ``topic``, from the given instances or else from the run's own.
+
+        The run's own are the plant instances that announced themselves and the controllers the plant paired with.
+        """
         if who is None:
             who = set(self.paired) if topic == M.TOPIC_PACKET else set(self.plant_instances)
         return sum(n for (t, r, w), n in self.by_binding.items() if t == topic and r == self.run_id and w in who)

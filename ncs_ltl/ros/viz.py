@@ -485,8 +485,10 @@ _FIELDS: dict[type, dict[str, tuple[str, type | None]]] = {}
 
 
 def _fields(cls: type) -> dict[str, tuple[str, type | None]]:
-    """Field name -> (kind, element class) of an rclpy message class, cached: kind is ``msg``, ``seq``,
-    ``octet``, ``bytes`` or ``plain``."""
+    """Field name -> (kind, element class) of an rclpy message class, cached.
+
+    The kind is ``msg``, ``seq``, ``octet``, ``bytes`` or ``plain``.
+    """
     out = _FIELDS.get(cls)
     if out is None:
         out = {}
