@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """ament_python package ncs_ltl: installs with pip and builds with colcon."""
 
 from glob import glob

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the abstraction (paper Section IV; the paper needed 950 s for its example).
 
 Prints, side by side in one run:

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the campaign (issue 9 item 6): the engines, a campaign of 10,000 runs, the hostile models.
 
 Measures runs per second on each engine, a campaign of 10,000 runs, and what the hostile disturbance models

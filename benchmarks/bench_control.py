@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the self-triggered controller on the paper's example: energy per task first (issue 8).
 
 Prints, in this order:

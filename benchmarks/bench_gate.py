@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the abstraction gate (issue 13): what loading a file costs, stage by stage.
 
 Every reader of an abstraction file (each command, the controller and plant

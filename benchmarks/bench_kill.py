@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the recorder's crash safety: what a ``kill -9`` loses, one recorder at a time.
 
 Each run starts plant, controller, a survivor recorder and one victim recorder

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the networked system: the 800-step lockstep run and the state -> packet round trip.
 
 Runs plant, controller and recorder as three processes on one ROS domain with

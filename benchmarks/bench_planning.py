@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of high-level planning (issue 3): formula -> TGBA -> product -> shortest plan.
 
 Prints one table: the paper's three formulas on the example's transition

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of task switches (issue 12): re-plan time from the request to its acceptance, and steps to the switch.
 
 Prints three tables:

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """What the visualisation topics add per step: messages, bytes, and the cost of building them (issue 11).
 
 Plays the offline run of phi1 (800 steps by default) through

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Write ``foxglove/ncs_ltl.json``, the Foxglove layout of ncs_ltl, with foxglove-sdk's layout types.
 
 Panels: a 3D view of the scene and the run (top-down on the ``map`` frame), a

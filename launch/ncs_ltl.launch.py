@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """One complete networked system: recorder, controller and plant, under a namespace of its own.
 
     ros2 launch ncs_ltl ncs_ltl.launch.py abstraction:=out/abstraction.json formula:=phi1 steps:=800

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """ncs_ltl: energy-aware networked control under LTL specifications.
 
 Implements Hashimoto, Adachi and Dimarogonas, "Energy-aware networked control

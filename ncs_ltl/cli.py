@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The ``ncs-ltl`` command: one sub-command per stage of the pipeline.
 
 Each sub-command lives in ``ncs_ltl/commands/<name>.py`` with two functions,

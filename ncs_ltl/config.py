@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Scenario files: load, validate, and turn into frozen dataclasses.
 
 A scenario is a YAML mapping (see ``config/paper_example.yaml`` and the README):

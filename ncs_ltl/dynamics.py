@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """LTI model and its zero-order-hold discretisation (IMPLEMENTATION-NOTES section 1)."""
 
 from __future__ import annotations

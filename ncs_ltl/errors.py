@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Package exceptions. Every user-facing failure is one of these, with a one-line message."""
 
 from __future__ import annotations

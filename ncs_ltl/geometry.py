@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Convex polytopes in H-representation, with the operations the paper needs.
 
 Every set in the method (regions, obstacles, tubes, U, W, Z) is a convex

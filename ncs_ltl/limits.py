@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Resource limits: what a run may ask for, checked before anything is allocated or solved.
 
 A hostile or careless input (``period: 1e-300``, ``horizon: 1000000``,

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Many independent tasks on every core (a process pool) or on a Dask cluster, with a payload shipped once.
 
 The engine of :mod:`ncs_ltl.simulation.campaign`, on the same engines as the

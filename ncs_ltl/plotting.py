@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Figures as in the paper's Section VI, with matplotlib (Agg, no pyplot state).
 
 - :func:`plot_workspace`: free space with obstacles (black) and regions of interest;

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Bounded reading of user files: text, YAML and JSON with size, depth and type limits.
 
 Every file a user hands the package (a scenario, an abstraction, a plan, a

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The scene and the run as plain data (no ROS): what Foxglove, RViz and the report's figure draw.
 
 **The scene** (one per plan, in the fixed frame :data:`FRAME`):

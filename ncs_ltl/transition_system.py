@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The symbolic transition system ``T = (S, s_init, delta, Pi, g)`` of Section II."""
 
 from __future__ import annotations

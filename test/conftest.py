@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Shared pytest fixtures: the paper's example scenario and its abstraction.
 
 The abstraction of the example is built once per test session (it takes well

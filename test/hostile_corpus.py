@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """A seeded corpus of hostile inputs: damaged scenario files, abstraction files and bags.
 
 Nothing but this generator is committed: each :class:`Case` writes its input

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """A stub of the ``launch``/``launch_ros`` API: enough to load ``launch/ncs_ltl.launch.py`` and run what it says.
 
 ``launch`` does not install from the package index, so the launch file is tested

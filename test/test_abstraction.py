@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The abstraction (paper Section IV): the example's transition system, determinism, 3-D, cover, missing pairs.
 
 Guarantees (tube containment, D.1, D.2, invariance) are re-checked by the

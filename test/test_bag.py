@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The traffic log: rosbag2 layout, round trips, other readers, a writer killed mid-run.
 
 Nothing here imports rclpy: messages are written as plain mappings in the

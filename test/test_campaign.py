@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The campaign (issue 9 item 6) and the hostile disturbance models.
 
 - The campaign's figures against a plain loop over the same runs (simulate, verify_run and task_figures called

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The independent certificate: passes on a built file, fails on any corrupted stored number."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Scenario validation: every bad input is one ScenarioError naming the field, also through the CLI."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The tube schedule and the self-triggered controller (Algorithm 1).
 
 Most tests run on small hand-built abstractions whose tubes are written down

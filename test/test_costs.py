@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Stored transmission costs (issue 8): each transition's fewest sends on its own tubes.
 
 Checked against a brute-force count of send sets, against hand-made tubes

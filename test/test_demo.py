@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The main job: `ncs-ltl demo` runs the whole pipeline on the built-in example and leaves its files."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Dependencies (issue 10, items 1 and 2): every run-time import declared, package.xml honest, a clean install runs.
 
 - Every third-party module that ``ncs_ltl/`` imports comes from a distribution

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Polytope geometry: property tests against brute force (hypothesis, seeded)."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The hostile-input corpus (issue 13): every damaged file through every command that reads it.
 
 :mod:`hostile_corpus` generates (seeded) the damaged scenarios, abstraction

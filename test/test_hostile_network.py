@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Who is obeyed: impostors, a second plant, a second recorder and forged traffic on a live run.
 
 A real run (recorder, controller, plant as processes) goes on while, on the same

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Launch-free integration: plant, controller and recorder as separate processes over DDS.
 
 Each test runs the nodes with ``sys.executable -m ncs_ltl.ros.<node>`` on its

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """kill -9 of each node at 10 random moments (seeded), on live runs of separate processes.
 
 - **Recorders**: ten recorders record one run beside a survivor and are killed

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The launch file, and three complete systems in three namespaces on one ROS domain, launched together.
 
 ``launch`` is not installable here: ``launch/ncs_ltl.launch.py`` is loaded against

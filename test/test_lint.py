@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The linters a ROS 2 package runs under ``colcon test``: ament_flake8 and ament_pep257.
 
 Both run through their ament front ends, as ``ament_python`` packages do, on the
@@ -11,8 +13,9 @@ package, the launch file, the benchmarks, the tests and ``setup.py``:
   summaries allowed (D401: "The plan of least cost ...").
 
 ament_copyright is not among the ament linters published as wheels (only
-ament_flake8 and ament_pep257 are), so the copyright check is not run here; the
-licence is in ``LICENSE`` and ``package.xml``.
+ament_flake8 and ament_pep257 are); in its place a plain check that every
+source file carries the SPDX header of ``LICENSE`` (Apache-2.0, as
+``package.xml`` says).
 """
 
 from __future__ import annotations
@@ -42,3 +45,18 @@ def test_pep257(capsys):
     captured = capsys.readouterr()
     findings = [line for line in (captured.out + captured.err).splitlines() if ": D" in line]
     assert rc == 0, f"pep257: {len(findings)} findings\n" + "\n".join(findings)
+
+
+@pytest.mark.linter
+def test_every_source_file_carries_the_licence_header():
+    """What ament_copyright would check, which has no wheel: the SPDX identifier of LICENSE in every source file."""
+    import subprocess
+
+    files = subprocess.run(["git", "ls-files", "*.py", "scripts/ros/*"], cwd=ROOT, capture_output=True, text=True,
+                           check=True).stdout.split()
+    if not files:  # not a git checkout (an sdist): the files as they are
+        files = [str(p.relative_to(ROOT)) for p in ROOT.rglob("*.py") if ".venv" not in p.parts]
+    licence = (ROOT / "LICENSE").read_text()
+    assert "Apache License" in licence and "Version 2.0" in licence
+    missing = [f for f in files if "SPDX-License-Identifier: Apache-2.0" not in (ROOT / f).read_text()[:400]]
+    assert not missing, f"{len(missing)} files without the licence header: {missing[:10]}"

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Per-task figures (issue 8, IMPLEMENTATION-NOTES section 10): laps, stays, the stay's limit.
 
 The functions of :mod:`ncs_ltl.simulation.metrics` are checked on hand-made

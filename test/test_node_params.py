@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Hostile node parameters: a generated, seeded corpus of bad command lines, each one line and exit status 2.
 
 Every case is a real command line of a node executable (``main(argv)``, the

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Optimised packets (ncs_ltl.control.optimized): fewer transmissions, the paper's guarantee.
 
 Guarantees are re-checked without the controller's code: whole runs by

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Packaging: ament index registration, `ros2 run` executables, package.xml, ROS-free core."""
 
 from __future__ import annotations

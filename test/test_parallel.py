@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Pairs in parallel: the same file, byte for byte, for any number of workers and either engine.
 
 Each route is planned in a fresh child seeded from (seed, i, j) alone, so a route does not depend on which

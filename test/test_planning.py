@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """High-level planning (issues 3 and 8): LTL -> Büchi -> product -> least-cost lasso.
 
 Every plan is re-checked independently of the planner: its word is fed to Spot

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The bag report on bags written here from an offline run: the run's own messages, foreign ones, named causes.
 
 No ROS: the bags are written with :class:`~ncs_ltl.ros.bag.BagWriter` from plain

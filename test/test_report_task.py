@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """`ncs-ltl report` on a bag gives the same per-task figures as the offline tables (issue 8).
 
 One networked run (three processes, own ROS domain), reported from the bag

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The ROS 2 side in one process: message validation (pure), then one test per node on a private Context.
 
 Each node test runs the node under test with a probe node in the same

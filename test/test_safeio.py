@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Bounded, strict reading (ncs_ltl/safeio.py), the resource limits and the abstraction gate's schema table.
 
 The corpus (test_hostile.py) runs damaged files through the commands; these are the unit facts behind it.

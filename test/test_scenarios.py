@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Scenarios beyond the example, end to end: abstraction, certificate, plan, closed-loop runs.
 
 Every run is checked by the independent run check (:func:`ncs_ltl.simulation.verify_run`) and every

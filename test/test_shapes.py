@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Tube shapes that fit the dynamics (Z: auto / {lqr}), the fail-fast keepability test, and their bad input.
 
 Claims are re-checked with plain numpy from first principles (vertex tests, one-step

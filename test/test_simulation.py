@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The closed loop on the paper's example: disturbances, guarantees, traces, the lower bound, the CLI.
 
 Every run's guarantees are re-checked by :func:`verify_run`, which uses only the

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The node supervisor: a node whose DDS teardown hangs still exits, with the status its run earned, in bounded time.
 
 Each case runs a small program in its own process (the supervisor forks, so the

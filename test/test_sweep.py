@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl sweep``: the front of transmissions against steps per task over nominal speeds (issue 8)."""
 
 from __future__ import annotations

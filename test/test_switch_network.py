@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Task switches on the networked system (issue 12): ``ros2 param set /controller formula ...`` while the robot runs.
 
 The formula is changed through the controller's ``set_parameters`` service, as

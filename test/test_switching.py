@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Task switches (issue 12, offline part): a new formula while the robot runs, switched at a safe point.
 
 Every switched run is re-checked by :func:`verify_switched_run`, which uses only

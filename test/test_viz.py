@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Seeing the run (issue 11): the scene and the run as data, their ROS messages, the bag, the figure, Foxglove.
 
 The bag is written with the project's own writer and read back by an

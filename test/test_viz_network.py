@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Issue 11 on the real nodes: the scene, the path and the transmission markers of a networked run, in its bag.
 
 A lockstep run of plant, controller and recorder (three processes over DDS);

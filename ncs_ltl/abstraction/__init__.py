@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The abstraction of paper Section IV: tubes, reachability and the finite transition system.
 
 - :mod:`.build` -- ``build_abstraction(scenario, progress=None) -> Abstraction``;

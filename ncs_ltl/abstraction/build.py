@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Build the abstraction of a scenario: the finite transition system of Section IV with its tubes.
 
 Before any tube LP the shape Z is tested (:func:`~ncs_ltl.abstraction.shapes.keepability`):

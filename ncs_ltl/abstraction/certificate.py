@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Independent re-check of a saved abstraction, from the file alone, with plain numpy.
 
 This module imports only the standard library and numpy: not the builder, not

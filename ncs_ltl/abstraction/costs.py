@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """What a transition costs in transmissions: the fewest sends any horizon-H scheme needs to cross it.
 
 The rule is the lower bound of IMPLEMENTATION-NOTES section 7, applied to one

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """HiGHS (highspy) for the builder's LPs: one model, solved, then re-solved with other costs and bounds.
 
 The tube LPs of one start sample share their constraint matrix (Problem 1 and

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 r"""Self-loops by robust controlled invariance (paper Section IV-C, IMPLEMENTATION-NOTES section 4).
 
 ``(s_i, s_i)`` is a transition when every vertex ``v`` of ``R_i`` has an input

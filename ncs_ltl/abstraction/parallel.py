@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Pairs in parallel: on every core (a process pool, the default), or on a Dask cluster.
 
 Every unordered pair ``{i, j}`` is one task,

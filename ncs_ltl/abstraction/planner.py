@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The OMPL planner process: one fresh, seeded child per route, forked from a clean "zygote".
 
 OMPL's random seed can be set only once per process, before its first random

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 r"""Tube shapes that fit the dynamics, and the test whether a shape can be kept (IMPLEMENTATION-NOTES section 9).
 
 ``Z: auto`` and ``Z: {lqr: {Q, R}}`` in a scenario ask for a shape computed here

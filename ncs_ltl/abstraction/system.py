@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The saved abstraction: the finite transition system with everything the controller needs.
 
 File format (JSON, one file; ``format`` = ``"ncs_ltl.abstraction/2"``)::

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Trajectory generation (paper Section IV-B-1): an OMPL route, then a feasible nominal trajectory.
 
 Two adapters live here, one per outside library:

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 r"""Tube generation (paper Section IV-B-2): Problem 1 on HiGHS, (D.1), (D.2), Remark 2's cover.
 
 With ``Z = {z : Hz z <= 1}`` (vertices ``z_1..z_p``) the tube around the nominal

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The one gate every reader of an abstraction file goes through.
 
 :func:`check_abstraction` is called by :func:`ncs_ltl.abstraction.system.from_json_dict`

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl abstract SCENARIO -o FILE``: build the transition system (tubes) and save it.
 
 A progress bar runs on stderr while the abstraction is built; then a table with

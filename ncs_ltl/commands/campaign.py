@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl campaign <scenario.yaml> --runs N``: many closed-loop runs on every core, each checked, summarised.
 
 Runs seeds x formulas x disturbance models (x packet strategies) on the

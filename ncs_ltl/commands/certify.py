@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl certify FILE``: re-check a saved abstraction from the file alone.
 
 Prints one line per check and the verdict; exit status 0 when every check

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl demo``: the main job, the whole pipeline on the built-in example.
 
 1. build the abstraction of ``config/paper_example.yaml`` and save it;

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl network``: the networked run (recorder, controller, plant as three processes), then where its files are.
 
 A thin shell around :func:`ncs_ltl.ros.network.run_network`; the nodes need

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl plan <abstraction.json> --spec "G(F p1 & F p2)" [--cost transmissions]``: the plan for a formula."""
 
 from __future__ import annotations

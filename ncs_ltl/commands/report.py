@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl report <bag>``: what a recorded networked run did, checked from the bag alone.
 
 The bag holds one run (the plant run the recorder was bound to) and maybe

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl simulate <scenario.yaml> --spec "..."``: Algorithm 1 in closed loop, and the transmission tables.
 
 Builds the abstraction (or loads ``--abstraction``), plans the formula (with

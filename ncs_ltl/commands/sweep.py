@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """``ncs-ltl sweep <scenario> --spec phi1 --speeds 0.75,1.5,2,3,5``: the front of energy against time per task.
 
 For each nominal speed the scenario's ``abstraction.nominal_speed`` is

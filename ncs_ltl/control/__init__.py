@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Low-level planning (paper Section V.B): the tube schedule, the self-triggered controller, task switches."""
 
 from .schedule import CONTAINMENT_TOL, TRIGGER_TOL, Schedule, build_schedule, plan_pairs

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 r"""Optimised packets: the same trigger test as Algorithm 1, fewer transmissions.
 
 The paper's controller (:mod:`ncs_ltl.control.self_triggered`) fixes the

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The packet the controller sends for a state ``x_k`` (Algorithm 1, step 5), shared by both packet strategies."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The tube schedule followed at run time (the paper's eq. optimal_polytopes).
 
 A plan ``R0 R1 R2 ...`` (a prefix and a cycle of region names) is unrolled

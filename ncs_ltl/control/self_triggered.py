@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Algorithm 1: the self-triggered low-level controller (paper Section V.B).
 
 At a transmission step ``k`` the plant sends ``x_k``; the controller predicts

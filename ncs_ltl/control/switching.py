@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 r"""Task switches: a new formula while the robot runs, re-planned on the same abstraction, switched safely.
 
 The abstraction holds every certified transition, so a new formula needs only

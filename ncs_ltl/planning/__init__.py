@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """High-level planning (Section V.A): LTL formula -> Büchi automaton -> product -> least-cost lasso.
 
 :func:`plan` returns the plan ``prefix (cycle)^omega`` of regions of a

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """LTL formulas through Spot: checks, translation to a Büchi automaton, word acceptance.
 
 This is the only module of the package that imports ``spot`` (the ``spottl``

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The plan: an accepting lasso of the transition system of least cost (Section V.A).
 
 The product of the transition system ``T`` with the formula's automaton ``A``

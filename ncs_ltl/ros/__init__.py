@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The networked system on ROS 2: the only part of ncs_ltl that imports rclpy or ``*_msgs``.
 
 - :mod:`~ncs_ltl.ros.messages`: topics, QoS, message conversions and validation (the wire format);

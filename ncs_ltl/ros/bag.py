@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The traffic log: ROS 2 bags in the rosbag2 layout, written and read without rclpy.
 
 A bag is a folder with ``metadata.yaml`` (rosbag2's ``rosbag2_bagfile_information``,

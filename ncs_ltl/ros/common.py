@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """What every node shares: typed parameters, the supervised main(), announcements, the bounded end.
 
 - :class:`NcsNode`: the base of the four nodes. It declares the node's

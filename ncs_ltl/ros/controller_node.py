@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The controller node: answers each valid state of its plant with one input packet (Algorithm 1).
 
 A thin shell around :class:`ncs_ltl.control.SwitchingController` (Algorithm 1

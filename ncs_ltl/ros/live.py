@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """An offline run, live in Foxglove without ROS: foxglove-sdk's WebSocket server, and the same bag.
 
 :func:`stream_run` plays a closed-loop run of :func:`ncs_ltl.simulation.simulate`

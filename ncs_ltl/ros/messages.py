@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The wire format of the networked system: topics, QoS, the run binding, message conversions, validation.
 
 Only ``common_interfaces`` types are used (this package has no ``.msg`` files),

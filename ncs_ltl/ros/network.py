@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """A launch-free launcher for the networked run: recorder, controller and plant as separate processes.
 
 No ``ros2 launch`` is needed (nor installed here): each node is started as

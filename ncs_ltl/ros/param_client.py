@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Set a node's parameters from another process, as ``ros2 param set`` does (that CLI is not installed here).
 
 :class:`ParameterClient` holds a private :class:`rclpy.context.Context` with

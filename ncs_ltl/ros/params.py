@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Node parameters without ROS: their table, their checks, and the command line checked before ``rclpy.init``.
 
 A node's parameters are a tuple of :class:`Param` (name, default, description,

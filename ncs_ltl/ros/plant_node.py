@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The plant node: the disturbed LTI system on the far side of the network (Algorithm 1, plant side).
 
 It simulates ``x_{k+1} = A x_k + B u_k + w_k`` with

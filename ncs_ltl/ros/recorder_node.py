@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The recorder node: every message of the run into a crash-safe rosbag2-layout MCAP bag.
 
 It subscribes to the four topics of :data:`ncs_ltl.ros.messages.TOPICS` (under

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The replay node: republish a recorded run with its recorded timing and clock, like ``ros2 bag play --clock``.
 
 Messages are published as the CDR bytes stored in the bag (serialized

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """A node process that always exits: a tiny supervisor around the node, against the DDS teardown hang.
 
 The hang (seen on this machine, Fast DDS 2.14.5 of the ROS 2 Jazzy wheels): a node

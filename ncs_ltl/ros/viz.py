@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The scene and the run as ROS 2 messages: markers, path, point, metrics and diagnostics.
 
 Every builder here returns a plain nested ``dict`` laid out field by field as

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The closed loop and everything measured on it, one module each.
 
 - :mod:`.disturbance`: ``w_k`` models (zero, uniform in W, random vertex of W,

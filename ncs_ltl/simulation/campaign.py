@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """A campaign: seeds x formulas x disturbance models (x packet strategies), every run checked independently.
 
 :func:`plan_campaign` fixes everything before any run: the plans (one per

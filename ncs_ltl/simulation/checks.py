@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The independent run check: a run's guarantees re-derived from the stored tubes and the scenario alone.
 
 :func:`verify_run` checks a run (any array of states, e.g. the ground truth

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Disturbance models ``w_k`` of ``x_{k+1} = A x_k + B u_k + w_k``.
 
 Random models (``zero``, ``uniform`` in W, a random ``vertices`` of W) and

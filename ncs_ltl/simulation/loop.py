@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The closed loop: Algorithm 1 (or the periodic baseline) against the simulated plant.
 
 :func:`simulate` runs Algorithm 1 for a number of steps; with ``periodic=True``

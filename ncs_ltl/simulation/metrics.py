@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Figures of a run that do not depend on how it was produced: what it cost per task, and the lower bound.
 
 Shared by the offline tables, the benchmarks and the report of a recorded bag

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The plant of eq. sys: ``x_{k+1} = A x_k + B u_k + w_k``."""
 
 from __future__ import annotations

@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """Figures and tables of a run with task switches (:mod:`ncs_ltl.control.switching`).
 
 Pure functions over plain data (the run's states and send steps, the switch

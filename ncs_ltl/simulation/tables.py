@@ -1,3 +1,5 @@
+# Copyright 2026 the ncs_ltl developers
+# SPDX-License-Identifier: Apache-2.0
 """The transmission tables: every formula under every disturbance model and seed, each run checked.
 
 Two kinds of figures, in this order (issue 8): what a task costs (per lap of
