@@ -51,3 +51,15 @@ def paper_abstraction_path(paper_abstraction, tmp_path_factory) -> Path:
 
     path = tmp_path_factory.mktemp("abstraction") / "paper_example.abstraction.json"
     return save_abstraction(paper_abstraction, path)
+
+
+#: The longest test files (about 50 to 120 s each here), started first: with the files spread over workers
+#: (scripts/test.sh: pytest-xdist, --dist loadfile) a long file picked last would run alone at the end.
+SLOW_FIRST = ("test_kill9.py", "test_dependencies.py", "test_hostile.py", "test_demo.py", "test_switch_network.py",
+              "test_hostile_network.py", "test_integration.py", "test_campaign.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    """Run the long files first (the order of the others, and within each file, is kept)."""
+    rank = {name: i for i, name in enumerate(SLOW_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
