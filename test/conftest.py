@@ -14,6 +14,7 @@ under a second) and saved once, so that every test module can use it:
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -51,6 +52,31 @@ def paper_abstraction_path(paper_abstraction, tmp_path_factory) -> Path:
 
     path = tmp_path_factory.mktemp("abstraction") / "paper_example.abstraction.json"
     return save_abstraction(paper_abstraction, path)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _no_planner_left():
+    """Stop the planner zygotes a module started, so that no child process outlives it.
+
+    A build stops its own; calling ``analyse_pair`` directly leaves one running until stopped.
+    """
+    yield
+    from ncs_ltl.abstraction.planner import close_all
+
+    close_all()
+
+
+def live_children() -> list[int]:
+    """Live (not zombie) child processes of this test process, read from ``/proc``."""
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == os.getpid() and fields[0] != "Z":
+            out.append(int(stat.parent.name))
+    return out
 
 
 #: The longest test files (about 50 to 120 s each here), started first: with the files spread over workers

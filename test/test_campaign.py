@@ -34,15 +34,6 @@ DATA = Path(__file__).resolve().parent / "data"
 HOSTILE = ("blocking", "slack", "lookahead")
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _no_planner_left():
-    """Building an abstraction starts planner zygotes; stop them so that no child outlives the module."""
-    from ncs_ltl.abstraction.planner import close_all
-
-    yield
-    close_all()
-
-
 @pytest.fixture(scope="module")
 def example(paper_scenario, paper_abstraction):
     return paper_scenario, paper_abstraction

@@ -29,6 +29,8 @@ from ncs_ltl.ros.bag import load_run, read_bag  # noqa: E402
 from ncs_ltl.ros.network import NetworkError, NodeGraph, free_domain_id, run_network  # noqa: E402
 from ncs_ltl.simulation import PAPER_FORMULAS, simulate, verify_run  # noqa: E402
 
+from conftest import live_children  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
 P_NS = 50_000_000
 
@@ -515,32 +517,19 @@ def test_run_network_errors_are_one_line_and_leave_no_process(tmp_path, paper_ab
                     logdir=tmp_path / "logs")
     assert "\n" not in str(info.value)
     assert str(info.value).startswith("controller exited with 2: controller: error: parameter 'formula'")
-    assert not _children_running()  # every node process was stopped
+    assert not live_children()  # every node process was stopped
     # A plant that cannot start (bad parameter): it never announces the end, the others are stopped anyway.
     with pytest.raises(NetworkError) as info:
         run_network(paper_abstraction_path, bag=tmp_path / "b2", steps=10, timeout=120, logdir=tmp_path / "logs2",
                     extra_params={"plant": {"packet_timeout": 0.0005}})
     assert str(info.value).startswith("plant exited with 2: plant: error: parameter 'packet_timeout'")
-    assert not _children_running()
+    assert not live_children()
     # A node that never ends within the timeout is stopped and named.
     with pytest.raises(NetworkError, match="did not finish within the run's timeout"):
         run_network(paper_abstraction_path, bag=tmp_path / "b3", steps=10, timeout=3, logdir=tmp_path / "logs3",
                     extra_params={"plant": {"match_timeout": 60.0, "wait_for_recorder": True},
                                   "recorder": {"bag": tmp_path / "b3", "stop_on_done": False}})
-    assert not _children_running()
-
-
-def _children_running() -> list[int]:
-    """Live (not zombie) child processes of this test process."""
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == os.getpid() and fields[0] != "Z":
-            out.append(int(stat.parent.name))
-    return out
+    assert not live_children()
 
 
 def test_without_a_clock_nothing_hangs(graph, tmp_path, paper_abstraction_path):

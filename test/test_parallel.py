@@ -19,17 +19,10 @@ from ncs_ltl.abstraction.planner import route_seed
 from ncs_ltl.abstraction.system import save_abstraction
 from ncs_ltl.config import load_scenario
 
+from conftest import live_children
+
 REPO = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _no_planner_left():
-    """analyse_pair called directly starts a planner zygote; stop it so that no child outlives the module."""
-    from ncs_ltl.abstraction.planner import close_all
-
-    yield
-    close_all()
 
 
 @pytest.fixture(scope="module")
@@ -88,25 +81,11 @@ def test_cli_workers_and_engine_give_the_same_file(tmp_path):
     assert outs[0] == outs[1]
 
 
-def _children() -> list[int]:
-    import os
-
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == os.getpid() and fields[0] != "Z":
-            out.append(int(stat.parent.name))
-    return out
-
-
 def test_no_planner_process_outlives_a_build(polygons):
     from ncs_ltl.abstraction.planner import close_all
 
     close_all()
-    before = set(_children())
+    before = set(live_children())
     build_abstraction(polygons, workers=1)
     build_abstraction(polygons, workers=2)
-    assert set(_children()) <= before
+    assert set(live_children()) <= before

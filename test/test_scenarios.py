@@ -29,15 +29,6 @@ REPO = Path(__file__).resolve().parent.parent
 DATA = Path(__file__).resolve().parent / "data"
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _no_planner_left():
-    """analyse_pair called directly starts a planner zygote; stop it so that no child outlives the module."""
-    from ncs_ltl.abstraction.planner import close_all
-
-    yield
-    close_all()
-
-
 def _closed_loop(sc, ab, formula, steps, disturbances=("uniform", "adversarial", "vertices")):
     p = plan(ab, formula)
     for dist in disturbances:

@@ -277,14 +277,7 @@ def make_report(bag: str | Path, *, figure: str | Path | None = None, abstractio
                 problems.append(f"{check.obstacle_hits} obstacle hits, {check.outer_exits} exits of the outer set")
     if not rows:
         check = verify_run(scenario, ab, (prefix, cycle), formula or None, X)
-        if check.tube_exits:
-            problems.append(f"{check.tube_exits} steps outside their tube (first k = {check.tube_exit_steps[0]})")
-        if check.obstacle_hits or check.outer_exits:
-            problems.append(f"{check.obstacle_hits} obstacle hits, {check.outer_exits} exits of the outer set")
-        if not check.trace_consistent:
-            problems.append(f"trace: {check.trace_problem}")
-        if check.accepted is False:
-            problems.append(f"Spot rejects the run's trace for the formula of its controller, {formula!r}")
+        problems.extend(check.problems(formula=f"the formula of its controller, {formula!r}"))
 
     A, B = scenario.model.A, scenario.model.B
     W = X[1:] - X[:-1] @ A.T - U @ B.T if steps > 0 else np.zeros((0, scenario.n))

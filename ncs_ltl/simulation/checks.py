@@ -93,8 +93,8 @@ class RunCheck:
         return (self.tube_exits == 0 and self.obstacle_hits == 0 and self.outer_exits == 0
                 and self.trace_violations == 0)
 
-    def problems(self, spot_rejects: str = "the run's trace") -> list[str]:
-        """One line per failed guarantee (``spot_rejects``: what Spot judged, for its line)."""
+    def problems(self, spot_rejects: str = "the run's trace", formula: str = "the formula") -> list[str]:
+        """One line per failed guarantee (``spot_rejects``, ``formula``: what Spot judged, against what)."""
         out = []
         if self.tube_exits:
             out.append(f"{self.tube_exits} steps outside their tube (first k = {self.tube_exit_steps[0]})")
@@ -103,7 +103,7 @@ class RunCheck:
         if not self.trace_consistent:
             out.append(f"trace: {self.trace_problem}")
         if self.accepted is False:
-            out.append(f"Spot rejects {spot_rejects} for the formula")
+            out.append(f"Spot rejects {spot_rejects} for {formula}")
         return out
 
 
