@@ -507,6 +507,9 @@ def test_real_time_late_packets_hold_the_input_and_are_reported(graph, tmp_path,
 
 def test_run_network_errors_are_one_line_and_leave_no_process(tmp_path, paper_abstraction_path, monkeypatch):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    # The children this process had before (a Dask test earlier in the same worker leaves multiprocessing's
+    # resource_tracker running for the process's life): none of run_network's may be added to them.
+    before = set(live_children())
     with pytest.raises(NetworkError, match="abstraction: .*no such file"):
         run_network(tmp_path / "missing.json", bag=tmp_path / "b0")
     with pytest.raises(NetworkError, match="extra_params: unknown node 'plnat'"):
@@ -517,19 +520,19 @@ def test_run_network_errors_are_one_line_and_leave_no_process(tmp_path, paper_ab
                     logdir=tmp_path / "logs")
     assert "\n" not in str(info.value)
     assert str(info.value).startswith("controller exited with 2: controller: error: parameter 'formula'")
-    assert not live_children()  # every node process was stopped
+    assert set(live_children()) <= before  # every node process was stopped
     # A plant that cannot start (bad parameter): it never announces the end, the others are stopped anyway.
     with pytest.raises(NetworkError) as info:
         run_network(paper_abstraction_path, bag=tmp_path / "b2", steps=10, timeout=120, logdir=tmp_path / "logs2",
                     extra_params={"plant": {"packet_timeout": 0.0005}})
     assert str(info.value).startswith("plant exited with 2: plant: error: parameter 'packet_timeout'")
-    assert not live_children()
+    assert set(live_children()) <= before
     # A node that never ends within the timeout is stopped and named.
     with pytest.raises(NetworkError, match="did not finish within the run's timeout"):
         run_network(paper_abstraction_path, bag=tmp_path / "b3", steps=10, timeout=3, logdir=tmp_path / "logs3",
                     extra_params={"plant": {"match_timeout": 60.0, "wait_for_recorder": True},
                                   "recorder": {"bag": tmp_path / "b3", "stop_on_done": False}})
-    assert not live_children()
+    assert set(live_children()) <= before
 
 
 def test_without_a_clock_nothing_hangs(graph, tmp_path, paper_abstraction_path):

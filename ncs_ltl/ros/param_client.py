@@ -32,6 +32,7 @@ from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import qos_profile_parameters
 
 from ..errors import NcsLtlError
 from . import messages as M
@@ -83,7 +84,9 @@ class ParameterClient:
         try:
             self.node = rclpy.create_node(f"ncs_ltl_param_client_{M.new_id()}", namespace=namespace,
                                           context=self.context)
-            self.client = AsyncParameterClient(self.node, target)
+            # The depth of the node's own parameter services (1000), not the services' default of 10: a client
+            # slowed by a loaded machine during a flood would otherwise lose responses from its reader's queue.
+            self.client = AsyncParameterClient(self.node, target, qos_profile=qos_profile_parameters)
             self.step = -1
             self.period_ns = int(period_ns)
             if self.period_ns > 0:
@@ -210,7 +213,8 @@ def run_with_requests(graph: Any, abstraction: Any, bag: Any, steps: int, period
         answered(lambda: client.client.get_parameters(["formula"]), "getting formula")
         graph.start(f"{name}plant", "plant", abstraction=abstraction, steps=steps, seed=seed, disturbance="uniform",
                     time_scale=20.0, late_packet="wait", formula=formula, packet_timeout=20.0)
-        plant = AsyncParameterClient(client.node, f"{client.target.rsplit('/', 1)[0]}/plant")
+        plant = AsyncParameterClient(client.node, f"{client.target.rsplit('/', 1)[0]}/plant",
+                                     qos_profile=qos_profile_parameters)
         client.wait_for_step(0, timeout)
         res = answered(lambda: plant.set_parameters([Parameter("time_scale", value=0.0)]),
                        "setting the plant's time_scale")
