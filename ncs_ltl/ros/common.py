@@ -179,6 +179,20 @@ class NcsNode(Node):
         """Apply a run-time change of a dynamic parameter (``self.params`` already holds the new value)."""
 
     # ------------------------------------------------------------ time, logging
+    _silent_once = False  # the last liveness check found the plant silent (see plant_silent)
+
+    def plant_silent(self, last_heard: float, timeout: float) -> bool:
+        """Whether the plant has been silent for ``timeout`` s (monotonic ``last_heard``), on two checks in a row.
+
+        A process that was not scheduled for a while (a loaded machine) wakes with its timer due and the
+        plant's messages still queued; the next check comes after the executor has taken them, so only a
+        silence that outlasts both ends the run.
+        """
+        silent = time.monotonic() - last_heard > timeout
+        confirmed = silent and self._silent_once
+        self._silent_once = silent
+        return confirmed
+
     def steady_timer(self, period_s: float, callback: Callable[[], None]) -> Any:
         """A timer on the steady clock: it fires whether or not ``/clock`` runs."""
         return self.create_timer(period_s, callback, clock=self._steady)

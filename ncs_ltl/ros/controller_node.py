@@ -505,7 +505,7 @@ class ControllerNode(NcsNode):
             return
         now = time.monotonic()
         clock = self.clock_note()
-        if self.run_id is not None and now - self._last_heard > self.params["plant_timeout"]:
+        if self.run_id is not None and self.plant_silent(self._last_heard, self.params["plant_timeout"]):
             self.error_line(f"the plant of run {self.run_id} has been silent for {self.params['plant_timeout']:g} s "
                             f"(no state, no announcement, no heartbeat): exiting")
             self.announcer.announce("done", {**self.describe(), "counters": self._counters(),

@@ -342,7 +342,7 @@ class RecorderNode(NcsNode):
             self.announcer.announce("ready", {"run_id": self.run_id, "matched": matched, "bag": str(self.writer.path),
                                               "plants": list(known)})
         if self._done_at is None:
-            if now - self._last_heard > self.params["plant_timeout"]:
+            if self.plant_silent(self._last_heard, self.params["plant_timeout"]):
                 self._close(f"the plant of run {self.run_id} has been silent for {self.params['plant_timeout']:g} s "
                             f"(no state, no announcement, no heartbeat)", EXIT_PLANT_LOST)
             return
