@@ -282,7 +282,7 @@ def test_bag_markers_hold_the_abstraction_exactly_read_by_rosbags(offline_bag, p
     np.testing.assert_allclose(joined, truth, rtol=0, atol=0)
     # The transmission markers: as many as state messages, at their positions.
     states = [m for _, m in msgs["/ncs/state"]]
-    tx = [m for _, m in msgs["/ncs/transmissions"]]
+    tx = [mk for _, m in msgs["/ncs/transmissions"] for mk in m.markers]
     assert len(tx) == len(states) == res.transmissions
     for st, m in zip(states, tx):
         assert (m.pose.position.x, m.pose.position.y) == tuple(st.position)
@@ -443,21 +443,19 @@ def test_run_events_bytes_are_the_libraries_encoding_of_the_builders(paper_scena
     ev = V.RunEvents(axes, period, TubeTracker(ctrl, axes), tag=tag)
     comm = set(sim.comm_steps.tolist())
     seen: dict[str, int] = {}
-    n_tx = 0
-    for k, x in enumerate(sim.states):
-        out = ev.step(k, x, last=k == len(sim.states) - 1)
-        if k in comm:
-            out += ev.transmission(k, x)
-            out += ev.packet(k, {"l_star": 3.0, "transmissions": float(n_tx), "resends": 0.0, "margin": ev.margin})
+    n_tx, pending, drawn = 0, [], []
+
+    def check(out, k, x):
         for topic, type_name, raw in out:
             seen[topic] = seen.get(topic, 0) + 1
             t = k * period
             p = np.asarray(x)[list(axes)]
             if topic == V.TOPIC_POSITION:
                 want = V.position_msg(p, t)
-            elif topic == V.TOPIC_TRANSMISSIONS:
-                want = V.transmission_marker(n_tx, k, p, t, tag=tag)
-                n_tx += 1
+            elif topic == V.TOPIC_TRANSMISSIONS:  # the markers of the messages sent since the last array
+                want = {"markers": [V.transmission_marker(i, kk, pp, kk * period, tag=tag) for i, kk, pp in pending]}
+                drawn.extend(kk for _, kk, _ in pending)
+                pending.clear()
             elif topic == V.TOPIC_TRAJECTORY:
                 first = (k - 1) // V.TRAJECTORY_CHUNK * V.TRAJECTORY_CHUNK
                 want = V.trajectory_marker(first // V.TRAJECTORY_CHUNK, sim.states[first:k + 1][:, list(axes)], t,
@@ -473,6 +471,18 @@ def test_run_events_bytes_are_the_libraries_encoding_of_the_builders(paper_scena
             else:
                 raise AssertionError(topic)
             assert raw == V.encode(type_name, want), (topic, k)
-    assert seen[V.TOPIC_POSITION] == len(sim.states) and seen[V.TOPIC_TRANSMISSIONS] == len(comm)
+
+    for k, x in enumerate(sim.states):
+        check(ev.step(k, x, last=k == len(sim.states) - 1), k, x)
+        if k in comm:
+            pending.append((n_tx, k, np.asarray(x)[list(axes)]))
+            n_tx += 1
+            check(ev.transmission(k, x), k, x)
+            check(ev.packet(k, {"l_star": 3.0, "transmissions": float(n_tx - 1), "resends": 0.0,
+                                "margin": ev.margin}), k, x)
+    check(ev.finish(60), 60, sim.states[-1])
+    assert drawn == sorted(comm) and not pending                 # every marker once, in order, none left over
+    assert seen[V.TOPIC_TRANSMISSIONS] <= 7                      # one array per chunk (and the end), not per message
+    assert seen[V.TOPIC_POSITION] == len(sim.states)
     assert seen[V.TOPIC_PATH] == 1 and seen[V.TOPIC_TUBE] >= 1 and seen[V.TOPIC_TRAJECTORY] == 6
     assert ev.finish(60) == []                                  # the last step gave its chunk and path already

@@ -137,7 +137,9 @@ def test_scene_path_and_transmissions_in_the_bag(run_bag, paper_scenario, paper_
 
     # the transmissions: one marker per state message, at its x_k
     states = topics[by_rel["ncs/state"]]
-    tx = [m for m in topics[by_rel["ncs/transmissions"]] if m.action == 0]
+    arrays = topics[by_rel["ncs/transmissions"]]
+    tx = [m for a in arrays for m in a.markers if m.action == 0]
+    assert len(arrays) <= STEPS // 10 + 2                 # one array per chunk (10 steps), not one per message
     assert len(tx) == len(states) > 1
     for marker, st in zip(tx, states):
         t_ns = st.header.stamp.sec * 10 ** 9 + st.header.stamp.nanosec
@@ -255,9 +257,9 @@ def test_strangers_on_the_viz_topics_neither_crash_nor_draw_into_the_report(run_
     other = dict(fake, markers=[dict(fake["markers"][0], text="ctl_" + "0" * 16 + "/")] + fake["markers"][1:])
     extra = [(scene_t, b"\x00\x01\x00\x00garbage"), (scene_t, V.encode(V.TYPE_MARKER_ARRAY, fake)),
              (scene_t, V.encode(V.TYPE_MARKER_ARRAY, other)),
-             (tx_t, V.encode(V.TYPE_MARKER, V.transmission_marker(0, 5, [9.0, 9.0], 0))),
-             (tx_t, V.encode(V.TYPE_MARKER, V.transmission_marker(1, 6, [9.0, 9.0], 0,
-                                                                  tag=f"run_{'1' * 16}/plant_{'2' * 16}/"))),
+             (tx_t, V.encode(V.TYPE_MARKER_ARRAY, {"markers": [V.transmission_marker(0, 5, [9.0, 9.0], 0)]})),
+             (tx_t, V.encode(V.TYPE_MARKER_ARRAY, {"markers": [V.transmission_marker(
+                 1, 6, [9.0, 9.0], 0, tag=f"run_{'1' * 16}/plant_{'2' * 16}/")]})),
              (tx_t, b"\x00\x01\x00\x00\xff"),
              (path_t, V.encode(V.TYPE_PATH, V.path_msg([[9.0, 9.0]] * 3, 10 ** 8)))]
     bag = tmp_path / "hostile_bag"

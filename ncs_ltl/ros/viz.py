@@ -40,12 +40,15 @@ VOLATILE, as diagnostic_updater's is:
   steps only (id = chunk number; chunks share their ends);
 - ``ncs/path`` (nav_msgs/Path, depth 1; plant): at the last step (and every
   ``path_period`` steps if asked), one pose per step ``x_0 .. x_k``;
-- ``ncs/transmissions`` (visualization_msgs/Marker, depth 1000; plant): with
-  each state message (resends too), a SPHERE at ``x_k``, id = the message's
-  index, text ``k=<k>``;
+- ``ncs/transmissions`` (visualization_msgs/MarkerArray, depth 1000; plant):
+  every :data:`TRAJECTORY_CHUNK` steps (with the chunk) and at the end, the
+  markers of the state messages (resends too) sent since the last one: per
+  message a SPHERE at ``x_k``, stamped ``t_k``, id = the message's index, text
+  ``k=<k>``. One array per chunk rather than one Marker per message: a
+  message costs the plant and every subscriber more than its few markers do
+  (bags recorded before hold a Marker per message; the readers take both);
 - ``ncs/tube`` (visualization_msgs/Marker, depth 100; plant): the current
-  trigger tube ``X*_k`` (id 0, replaced), at transmissions and every chunk,
-  when it changed;
+  trigger tube ``X*_k`` (id 0, replaced), every chunk, when it changed;
 - ``ncs/position`` (geometry_msgs/PointStamped, depth 1000; plant): every step,
   the projected ``x_k``, for x(t) plots;
 - ``ncs/metrics`` (sensor_msgs/JointState as a named vector, depth 1000;
@@ -132,7 +135,7 @@ TOPICS: dict[str, VizTopic] = {t.name: t for t in (
     VizTopic(TOPIC_SCENE, TYPE_MARKER_ARRAY, 1, True, "controller"),
     VizTopic(TOPIC_TRAJECTORY, TYPE_MARKER, 1000, True, "plant"),
     VizTopic(TOPIC_PATH, TYPE_PATH, 1, True, "plant"),
-    VizTopic(TOPIC_TRANSMISSIONS, TYPE_MARKER, 1000, True, "plant"),
+    VizTopic(TOPIC_TRANSMISSIONS, TYPE_MARKER_ARRAY, 1000, True, "plant"),
     VizTopic(TOPIC_TUBE, TYPE_MARKER, 100, True, "plant"),
     VizTopic(TOPIC_POSITION, TYPE_POINT, 1000, True, "plant"),
     VizTopic(TOPIC_METRICS, TYPE_JOINT_STATE, 1000, True, "plant"),
@@ -677,8 +680,9 @@ def load_viz(bag: Any, plants: Iterable[str] | None = None, controllers: Iterabl
             path = None
     tx: list[tuple[int, int, np.ndarray]] = []
     if TOPIC_TRANSMISSIONS in resolved:
-        for m in decoded(TOPIC_TRANSMISSIONS):
-            if m.ns != "transmissions" or m.action != ADD:
+        # A MarkerArray per chunk; a Marker per message in bags recorded before.
+        for m in (mk for msg in decoded(TOPIC_TRANSMISSIONS) for mk in getattr(msg, "markers", [msg])):
+            if getattr(m, "ns", None) != "transmissions" or m.action != ADD:
                 continue
             mine, rest = _own(m.text, _PLANT_TAG, 2, plant_set)
             if not mine:
@@ -721,6 +725,7 @@ def _sentinel_doubles(count: int, first: int = 0) -> tuple[float, ...]:
 
 _S_SEC, _S_NSEC, _S_ID = 0x5A5A_0A01, 0x1A5A_0A02, 0x5A5A_0A03  # int32 / uint32 sentinels (nanosec < 1e9)
 _TEXT_SENTINEL = b"\x7f"
+_CDR_LE = b"\x00\x01\x00\x00"  # the encapsulation header of little-endian plain CDR, as mcap_ros2 writes it
 
 
 class CdrTemplate:
@@ -745,12 +750,16 @@ class CdrTemplate:
     fields : mapping
         Name -> ``(struct format, sentinel)``: ``("iI", (sec, nanosec))`` for a stamp,
         ``("3d", (x, y, z))`` for a point, ``("5s", _TEXT_SENTINEL * 5)`` for a 5-byte text.
+    raw : bytes, optional
+        The encoded bytes to patch, when they are not ``encode(type_name, data)`` (an
+        element of a sequence: :meth:`RunEvents.transmissions_bytes`).
     """
 
     __slots__ = ("raw", "fields")
 
-    def __init__(self, type_name: str, data: Mapping[str, Any], fields: Mapping[str, tuple[str, Any]]) -> None:
-        self.raw = encode(type_name, data)
+    def __init__(self, type_name: str, data: Mapping[str, Any], fields: Mapping[str, tuple[str, Any]],
+                 raw: bytes | None = None) -> None:
+        self.raw = encode(type_name, data) if raw is None else raw
         self.fields: dict[str, tuple[struct.Struct, int]] = {}
         for name, (fmt, sentinel) in fields.items():
             st = struct.Struct("<" + fmt)
@@ -793,10 +802,11 @@ class RunEvents:
     module docstring's table says when each topic is published):
 
     - :meth:`step` at every step ``k`` with the true ``x_k``: ``ncs/position``;
-      every ``chunk`` steps (and at the last step) the trajectory chunk and, if it
-      changed, the current tube; at the last step the whole ``ncs/path``;
-    - :meth:`transmission` with every state message: its marker (and the
-      current tube, if it changed);
+      every ``chunk`` steps (and at the last step) the trajectory chunk, the
+      transmission markers since the last chunk and, if it changed, the current
+      tube; at the last step the whole ``ncs/path``;
+    - :meth:`transmission` with every state message: its marker, which goes out
+      with the next chunk (one ``ncs/transmissions`` array per chunk);
     - :meth:`packet` with every accepted packet: ``ncs/metrics``;
     - :meth:`diagnostics` about once a second: ``/diagnostics``.
 
@@ -848,6 +858,7 @@ class RunEvents:
         self.sent: dict[str, int] = {}
         self._templates: dict[tuple, CdrTemplate] = {}
         self.ended = False  # the last step's chunk and path were given
+        self._tx_pending: list[tuple[int, int, np.ndarray, int]] = []  # markers for the next ncs/transmissions
 
     def _t(self, k: int) -> int:
         return int(k) * self.period_ns
@@ -873,19 +884,38 @@ class RunEvents:
 
         return self._template(("position",), make).render(stamp=_split(t_ns), point=_xyz(position_msg(p, 0)["point"]))
 
-    def transmission_bytes(self, index: int, k: int, p: np.ndarray, t_ns: int) -> bytes:
+    def transmission_bytes(self, index: int, k: int, p: np.ndarray, t_ns: int, offset: int = 0) -> bytes:
+        """One transmission marker's CDR body, for a payload offset ``offset`` (mod 8: 0 or 4).
+
+        CDR aligns each field on the offset from the start of the payload (after the 4-byte
+        encapsulation header), and a Marker's widest fields are doubles: so its bytes depend only
+        on where it starts, mod 8, and an element of a MarkerArray starting at ``4 mod 8`` is the
+        body of a one-marker array, one at ``0 mod 8`` the body of a Marker alone.
+        """
         text = f"{self.tag}k={int(k)}".encode()
+        at4 = offset % 8 == 4
 
         def make() -> CdrTemplate:
             s = _sentinel_doubles(3)
             data = transmission_marker(_S_ID, 0, [0.0, 0.0], 0)
             data["pose"]["position"] = {"x": s[0], "y": s[1], "z": s[2]}
             data["text"] = (_TEXT_SENTINEL * len(text)).decode()
-            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "id": ("i", _S_ID), "position": ("3d", s),
-                                                   "text": (f"{len(text)}s", _TEXT_SENTINEL * len(text))})
+            fields = {**_stamp_fields(data), "id": ("i", _S_ID), "position": ("3d", s),
+                      "text": (f"{len(text)}s", _TEXT_SENTINEL * len(text))}
+            raw = encode(TYPE_MARKER_ARRAY, {"markers": [data]})[8:] if at4 else encode(TYPE_MARKER, data)[4:]
+            return CdrTemplate(TYPE_MARKER, data, fields, raw=raw)
 
-        return self._template(("transmission", len(text)), make).render(
+        return self._template(("transmission", len(text), at4), make).render(
             stamp=_split(t_ns), id=int(index), position=_xyz(point(p, "transmission")), text=text)
+
+    def transmissions_bytes(self, batch: Sequence[tuple[int, int, np.ndarray, int]]) -> bytes:
+        """The MarkerArray of the transmission markers ``(index, k, projected x_k, t_ns)``, in order."""
+        out = bytearray(_CDR_LE)
+        out += struct.pack("<I", len(batch))
+        for index, k, p, t_ns in batch:
+            out += b"\x00" * (-len(out) % 4)  # each Marker starts 4-aligned (its first field is an int32)
+            out += self.transmission_bytes(index, k, p, t_ns, offset=len(out) - len(_CDR_LE))
+        return bytes(out)
 
     def trajectory_bytes(self, chunk: int, P: np.ndarray, t_ns: int) -> bytes:
         q = P.shape[0]
@@ -949,6 +979,7 @@ class RunEvents:
             out.append((TOPIC_TRAJECTORY, TYPE_MARKER,
                         self.trajectory_bytes(first // self.chunk, np.vstack(self.points[first:k + 1]), t)))
         if k % self.chunk == 0 or last:
+            out += self._transmissions()
             out += self._tube(k)
         if last or (self.path_period and k > 0 and k % self.path_period == 0):
             out.append((TOPIC_PATH, TYPE_PATH, encode(TYPE_PATH, path_msg(np.vstack(self.points), self.period_ns, t))))
@@ -962,15 +993,23 @@ class RunEvents:
         when that step was already ``last``.
         """
         if self.ended or not self.points:
-            return []
+            return self._count(self._transmissions())
         return self._count(self._chunk_and_path(len(self.points) - 1, True))
 
+    def _transmissions(self) -> list[Event]:
+        batch, self._tx_pending = self._tx_pending, []
+        return [(TOPIC_TRANSMISSIONS, TYPE_MARKER_ARRAY, self.transmissions_bytes(batch))] if batch else []
+
     def transmission(self, k: int, x: ArrayLike) -> list[Event]:
-        """The marker of one state message (after :meth:`step` of the same ``k``)."""
+        """Note the marker of one state message (after :meth:`step` of the same ``k``).
+
+        It goes out with the next chunk, in one ``ncs/transmissions`` array with
+        the others of the chunk; at once after the last step.
+        """
         p = np.asarray(x, dtype=float)[self.axes]
-        out = [(TOPIC_TRANSMISSIONS, TYPE_MARKER, self.transmission_bytes(self.n_transmissions, k, p, self._t(k)))]
+        self._tx_pending.append((self.n_transmissions, int(k), p, self._t(k)))
         self.n_transmissions += 1
-        return self._count(out + self._tube(k))
+        return self._count(self._transmissions()) if self.ended else []
 
     def packet(self, k: int, values: Mapping[str, float]) -> list[Event]:
         """``ncs/metrics`` of an accepted packet (values keyed as :data:`METRICS`)."""
