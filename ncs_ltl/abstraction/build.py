@@ -205,7 +205,8 @@ def _build(scenario: Scenario, progress: Progress | None, workers: int | None, e
                         on_result=lambda tr: tick(f"{tr.source}->{tr.target}"))
     transitions = {(tr.source, tr.target): tr for tr in results}
     Z = scenario.Z
-    transitions, loops = attach_costs(scenario, transitions, loops)  # costs.py: sends to cross each one
+    # costs.py: sends to cross each one (the workers computed the transitions' on the same offsets)
+    transitions, loops = attach_costs(scenario, transitions, loops, pair_context(scenario).fit, keep=True)
     return Abstraction(
         scenario_digest=scenario.digest,
         scenario_raw=scenario.raw,

@@ -49,9 +49,8 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linprog
-
 from ..geometry import Polytope, disturbance_reach_support, gauge_matrix
+from .highs import OffsetLP
 
 FloatArray = NDArray[np.float64]
 
@@ -68,15 +67,7 @@ def min_fit_offset(H: FloatArray, b: FloatArray | None, S: FloatArray) -> float:
     ``t <= 0`` says the set with support ``S`` in the directions ``H`` fits in
     ``{x : H x <= b}`` when centred at the best point.
     """
-    r, n = H.shape
-    c = np.zeros(n + 1)
-    c[-1] = 1.0
-    A_ub = np.hstack([H, -np.ones((r, 1))])
-    rhs = (np.zeros(r) if b is None else b) - S
-    res = linprog(c, A_ub=A_ub, b_ub=rhs, bounds=[(None, None)] * (n + 1), method="highs")
-    if res.status != 0:
-        return np.inf
-    return float(res.x[-1])
+    return OffsetLP(H).min_offset((np.zeros(H.shape[0]) if b is None else b) - S)
 
 
 def fit_offsets(Hz: FloatArray, S: FloatArray) -> FloatArray:
@@ -84,7 +75,8 @@ def fit_offsets(Hz: FloatArray, S: FloatArray) -> FloatArray:
 
     ``S`` has shape (H + 1, rows of Hz) with ``S[j, i] = h_{W_j}(Hz_i)``.
     """
-    return np.array([0.0] + [min_fit_offset(Hz, None, S[j]) for j in range(1, S.shape[0])])
+    lp = OffsetLP(Hz)  # one model for every j: only the right-hand side changes
+    return np.array([0.0] + [lp.min_offset(-S[j]) for j in range(1, S.shape[0])])
 
 
 def tube_fit(eps: FloatArray, e: FloatArray) -> np.ndarray:
@@ -102,8 +94,9 @@ def region_silence(H: FloatArray, b: FloatArray, S: FloatArray) -> int:
     ``S[j, i] = h_{W_j}(H_i)``, shape (H + 1, rows).
     """
     best = 1
+    lp = OffsetLP(H)
     for j in range(1, S.shape[0]):
-        if min_fit_offset(H, b, S[j]) > FIT_TOL:
+        if lp.min_offset(b - S[j]) > FIT_TOL:
             break
         best = j
     return best
@@ -150,20 +143,27 @@ def transition_lower_bound(eps_samples: Sequence[FloatArray], e: FloatArray, hor
     return fewest_sends(fit, horizon, send_at_end=True) - 1
 
 
-def attach_costs(scenario, transitions: dict, loops: dict) -> tuple[dict, dict]:
+def attach_costs(scenario, transitions: dict, loops: dict, e: FloatArray | None = None,
+                 keep: bool = False) -> tuple[dict, dict]:
     """The build's transitions and self-loops with ``transmissions_lower_bound`` filled in.
 
-    Transitions: :func:`transition_lower_bound` on their tubes; missing ones
-    get None. Self-loops: ``1 / region_silence`` of the stay set (the region,
-    or its inner set) (sends per step of the stay);
-    missing ones get None. ``H`` is ``scenario.horizon``.
+    Transitions: :func:`transition_lower_bound` on their tubes (with ``keep``,
+    the cost a transition already carries: the builder's workers computed it
+    with the same function and offsets); missing ones get None. Self-loops:
+    ``1 / region_silence`` of the stay set (the region, or its inner set)
+    (sends per step of the stay); missing ones get None. ``H`` is
+    ``scenario.horizon``; ``e`` the scenario's :func:`fit_offsets` when known.
     """
     H = int(scenario.horizon)
     Hz = gauge_matrix(scenario.Z)
     A = scenario.model.A
-    e = fit_offsets(Hz, disturbance_reach_support(A, scenario.W, Hz, H))
+    if e is None:
+        e = fit_offsets(Hz, disturbance_reach_support(A, scenario.W, Hz, H))
     out_t = {}
     for key, t in transitions.items():
+        if keep and t.exists and t.transmissions_lower_bound is not None:
+            out_t[key] = t
+            continue
         cost = transition_lower_bound([s.eps for s in t.samples], e, H) if t.exists and t.samples else None
         out_t[key] = dataclasses.replace(t, transmissions_lower_bound=cost)
     out_l = {}

@@ -55,12 +55,16 @@ class LP:
         self._all = np.arange(self.n, dtype=np.int32)
 
     def solve(self, cost: FloatArray | None = None, col_lo: FloatArray | None = None,
-              col_hi: FloatArray | None = None) -> tuple[str, FloatArray | None]:
-        """Solve, first replacing the costs and/or column bounds given: ``(status, x)``.
+              col_hi: FloatArray | None = None, row_hi: FloatArray | None = None) -> tuple[str, FloatArray | None]:
+        """Solve, first replacing the costs, column bounds and/or row upper bounds given: ``(status, x)``.
 
         ``status`` is ``"optimal"``, ``"infeasible"`` or HiGHS's model status; ``x`` is None unless optimal.
         """
         h = self._h
+        if row_hi is not None:
+            rows = h.getNumRow()
+            h.changeRowsBounds(rows, np.arange(rows, dtype=np.int32), np.asarray(h.getLp().row_lower_, dtype=float),
+                               np.asarray(row_hi, dtype=float))
         if cost is not None:
             h.changeColsCost(self.n, self._all, np.asarray(cost, dtype=float))
         if col_lo is not None or col_hi is not None:
@@ -75,6 +79,29 @@ class LP:
         if status == highspy.HighsModelStatus.kInfeasible:
             return "infeasible", None
         return h.modelStatusToString(status), None
+
+
+class OffsetLP:
+    """``min t`` s.t. ``H y - t <= rhs_i`` (``y`` free) for one ``H`` and many right-hand sides.
+
+    The "does a set fit, centred at its best point" test of the transmission costs
+    (:mod:`ncs_ltl.abstraction.costs`): one HiGHS model, each right-hand side
+    re-solved from the last basis (scipy's ``linprog`` rebuilt the model every
+    time: 2 ms a call against about 0.1 ms, measured on the example).
+    """
+
+    def __init__(self, H: FloatArray) -> None:
+        H = np.asarray(H, dtype=float)
+        r, n = H.shape
+        cost = np.zeros(n + 1)
+        cost[-1] = 1.0
+        self._lp = LP(sparse.csc_matrix(np.hstack([H, -np.ones((r, 1))])), np.full(r, -np.inf), np.zeros(r),
+                      np.full(n + 1, -np.inf), np.full(n + 1, np.inf), cost)
+
+    def min_offset(self, rhs: FloatArray) -> float:
+        """The least ``t`` for this right-hand side (``inf`` when HiGHS finds none)."""
+        status, x = self._lp.solve(row_hi=rhs)
+        return float(x[-1]) if status == "optimal" and x is not None else float("inf")
 
 
 def feasible(A: sparse.spmatrix, row_lo: FloatArray, row_hi: FloatArray, col_lo: FloatArray | None = None,
