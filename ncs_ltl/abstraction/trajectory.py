@@ -904,6 +904,30 @@ def separating_rows(free: FreeSpace, ref: FloatArray, steps: NDArray[np.int64], 
     return M, np.concatenate(rhs)
 
 
+def _joins(model: LTIModel, U: Polytope, start: FloatArray, goal: FloatArray, L: int, fraction: float) -> bool:
+    """A certificate that inputs in ``fraction * U`` join ``start`` to ``goal`` in ``L`` steps (False: no verdict).
+
+    The least-norm inputs ``u = G^+ (goal - A^L start)``, with ``G = [A^{L-1} B, ..., A B, B]``, when they
+    meet the equation and lie inside ``fraction * U`` with a margin: then the relaxed QP of
+    :func:`nominal_failure` is feasible, and its LP need not run. Most failed nominals of a large map fail
+    on the corridor alone, where small inputs join the ends (measured on the 16-region map: the diagnosis
+    took 3.6 s of a 30 s build on LPs).
+    """
+    A, B = model.A, model.B
+    n, m = model.n, model.m
+    blocks = np.empty((L, n, m))
+    P = np.array(B, dtype=float)
+    for k in range(L - 1, -1, -1):  # blocks[k] = A^(L-1-k) B
+        blocks[k] = P
+        P = A @ P
+    G = blocks.transpose(1, 0, 2).reshape(n, L * m)
+    d = np.asarray(goal, dtype=float) - np.linalg.matrix_power(A, L) @ np.asarray(start, dtype=float)
+    u = np.linalg.lstsq(G, d, rcond=None)[0]
+    if not np.all(np.isfinite(u)) or np.max(np.abs(G @ u - d)) > 1e-9 * max(1.0, float(np.max(np.abs(d)))):
+        return False
+    return bool(np.max(u.reshape(L, m) @ U.H.T - fraction * U.b[None, :]) < -1e-9)
+
+
 def nominal_failure(model: LTIModel, U: Polytope, free: FreeSpace, route: FloatArray, start: FloatArray,
                     goal: FloatArray, L: int, speed_fraction: float) -> str:
     """Which bound a failed nominal QP breaks, by relaxing one bound at a time.
@@ -913,9 +937,10 @@ def nominal_failure(model: LTIModel, U: Polytope, free: FreeSpace, route: FloatA
     share of U, else ``"input bound U in L steps"`` (no input sequence in U
     joins start and goal in L steps).
     """
-    if nominal_trajectory(model, U, free, route, start, goal, L, speed_fraction, corridor=np.inf,
-                          feasibility_only=True):
+    if _joins(model, U, start, goal, L, speed_fraction) or nominal_trajectory(
+            model, U, free, route, start, goal, L, speed_fraction, corridor=np.inf, feasibility_only=True):
         return "corridor: the nominal cannot keep half the route's clearance"
-    if nominal_trajectory(model, U, free, route, start, goal, L, 1.0, corridor=np.inf, feasibility_only=True):
+    if _joins(model, U, start, goal, L, 1.0) or nominal_trajectory(
+            model, U, free, route, start, goal, L, 1.0, corridor=np.inf, feasibility_only=True):
         return f"input bound speed_fraction * U = {speed_fraction:g} U"
     return f"input bound U: no input sequence joins start and goal in L = {L} steps"
