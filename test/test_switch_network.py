@@ -205,6 +205,7 @@ def test_networked_switches_phi1_phi3_phi2_at_safe_points_and_equal_offline(
     assert records[0].took_over < records[1].step <= records[1].took_over <= STEPS
     assert run.comm_steps.tolist().count(records[0].took_over) == 1  # a switch is a communication step
     assert records[1].took_over in run.comm_steps.tolist()
+    assert "cannot be drawn" not in graph.log("plant")  # its current tube follows each switched plan
 
     # The independent check, from the bag's records alone: each segment's tubes from its own start, its trace
     # against its own formula, the switch at a safe point (its start region reached at a junction).

@@ -486,3 +486,23 @@ def test_run_events_bytes_are_the_libraries_encoding_of_the_builders(paper_scena
     assert seen[V.TOPIC_POSITION] == len(sim.states)
     assert seen[V.TOPIC_PATH] == 1 and seen[V.TOPIC_TUBE] >= 1 and seen[V.TOPIC_TRAJECTORY] == 6
     assert ev.finish(60) == []                                  # the last step gave its chunk and path already
+
+
+def test_run_events_without_a_tracker_draw_no_stale_tube(paper_scenario, paper_abstraction):
+    """A plan the plant cannot follow (tracker dropped mid-run): no current tube, never the last one's."""
+    from ncs_ltl.control import SelfTriggeredController
+    from ncs_ltl.planning import plan
+    from ncs_ltl.ros import viz as V
+    from ncs_ltl.scene import TubeTracker
+    from ncs_ltl.simulation import simulate
+
+    pl = plan(paper_abstraction, "G(F p2 & F p3)")
+    sim = simulate(paper_scenario, paper_abstraction, pl, 30, "uniform", 0)
+    ctrl = SelfTriggeredController(paper_abstraction, pl.prefix, pl.cycle, sim.horizon, scenario=paper_scenario)
+    ev = V.RunEvents((0, 1), 10 ** 8, TubeTracker(ctrl, (0, 1)))
+    topics = [t for k in range(14) for t, _, _ in ev.step(k, sim.states[k])]
+    assert topics.count(V.TOPIC_TUBE) == 2                      # k = 0 and k = 10
+    ev.tracker = None                                           # e.g. a switched plan it cannot draw
+    later = [t for k in range(14, 31) for t, _, _ in ev.step(k, sim.states[k], last=k == 30)]
+    assert V.TOPIC_TUBE not in later and np.isnan(ev.margin)
+    assert later.count(V.TOPIC_TRAJECTORY) == 2 and later.count(V.TOPIC_PATH) == 1

@@ -517,8 +517,12 @@ class PlantNode(NcsNode):
         self.outside_tube = 0
 
     def _tracker(self, prefix: Sequence[str], cycle: Sequence[str], horizon: int, axes: Sequence[int],
-                 sched: Any = None, start: int = 0) -> Any:
-        """The current-tube tracker of a plan (None without an abstraction, or for a plan it cannot follow)."""
+                 sched: Any = None, start: int = 0, region: str | None = None) -> Any:
+        """The current-tube tracker of a plan (None without an abstraction, or for a plan it cannot follow).
+
+        ``region``: where the plan starts when not in the abstraction's initial region (a task switch's plan
+        starts where the robot is).
+        """
         from ..scene import TubeTracker
 
         if self.abstraction is None:
@@ -528,7 +532,7 @@ class PlantNode(NcsNode):
                 from ..control import SelfTriggeredController
 
                 sched = SelfTriggeredController(self.abstraction, tuple(prefix), tuple(cycle), horizon,
-                                                scenario=self.scenario)
+                                                scenario=self.scenario, start=region)
         except NcsLtlError as exc:
             self.get_logger().warning(f"the controller's plan cannot be drawn ({exc}): no current tube")
             return None
@@ -555,7 +559,9 @@ class PlantNode(NcsNode):
         """Follow a new plan from ``start_step`` on (a task switch): the current tube and the margins are its tubes'."""
         if self.events is None or self.protocol is None:
             return
-        tracker = self._tracker(prefix, cycle, self.protocol.horizon, self.events.axes, start=start_step)
+        first = (list(prefix) or list(cycle))[0]
+        tracker = self._tracker(prefix, cycle, self.protocol.horizon, self.events.axes, start=start_step,
+                                region=first)
         self.events.tracker = tracker
 
     def _viz_step(self) -> None:

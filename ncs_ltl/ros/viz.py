@@ -966,6 +966,8 @@ class RunEvents:
         self.points.append(p)
         if self.tracker is not None:
             self._tube_now, self.margin, _ = self.tracker.at(k, xv)
+        else:  # no plan to draw (or a plan it cannot follow): no current tube, rather than a stale one
+            self._tube_now, self.margin = None, float("nan")
         t = self._t(k)
         out: list[Event] = [(TOPIC_POSITION, TYPE_POINT, self.position_bytes(p, t))]
         out += self._chunk_and_path(k, last)
