@@ -93,6 +93,19 @@ class AbstractionSettings:
         margin_weight * sum_l d_l``, with margins ``d_{l+1} >= 0`` by which the
         vertex inputs land inside ``X_{l+1} - W``. ``False`` keeps the paper's
         objective (maximise ``eps_0``) alone.
+    centre_routes : bool
+        Move each route towards the middle of the passages it crosses, up to the
+        pair's bottleneck clearance (``ncs_ltl/abstraction/trajectory.py``,
+        ``centre_route``): a planner's shortened path hugs its inflated
+        obstacles, and the tubes around it are smaller than the gap allows.
+    shape_nominal : bool
+        Try each single-tube transition again on a nominal shaped for silence:
+        one LP moves the nominal together with its tubes so that the steps'
+        sends at best (``1 / j`` for a tube that fits ``j`` silent steps) are
+        fewest (``ncs_ltl/abstraction/tubes.py``, ``shape_nominal``); the
+        tubes on it are then solved and checked as on any nominal and kept
+        only when they need fewer sends. It costs one LP of about twice the
+        tube LP's size per speed the automatic pace tries.
     tube_weight : float
         Weight of the tube sizes in the second stage's objective.
     margin_weight : float
@@ -114,6 +127,8 @@ class AbstractionSettings:
     max_transition_steps: int = 0
     max_cover_samples: int = 9
     second_stage: bool = True
+    centre_routes: bool = True
+    shape_nominal: bool = True
     tube_weight: float = 1.0
     margin_weight: float = 1.0
     z_max_facets: int = 32

@@ -57,12 +57,12 @@ from .planner import planner, route_seed
 from .shapes import keepability
 from .system import Abstraction, SelfLoop, Transition, TubeSample
 from .trajectory import (
-    ClearanceGrid, FreeSpace, Nominal, Route, auto_speed, grid_route, nominal_failure, nominal_trajectory, route_job,
+    ClearanceGrid, FreeSpace, Nominal, Route, auto_speed, centre_route, grid_route, nominal_failure, nominal_trajectory, route_job,
     steps_for, straight_clear,
 )
 from .tubes import (
-    TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, solve_problem1,
-    solve_second_stage,
+    TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, shape_nominal,
+    solve_problem1, solve_second_stage,
 )
 
 #: ``progress(done, total, label)`` is called after each unit of work.
@@ -380,6 +380,25 @@ def _route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> R
     The straight segment when it keeps the clearance, else OMPL (seeded per pair and level), else the grid
     search (module docstring).
     """
+    r = _planned_route(sc, ctx, job, i, j, level)
+    if r.waypoints is None or not sc.abstraction.centre_routes:
+        return r
+    # Towards the middle of the passages (trajectory.centre_route): a wider gap, larger tubes.
+    free = free_space(sc, i, j)
+    return dataclasses.replace(r, waypoints=centre_route(r.waypoints, free, _enough(ctx, job), job.sets[level]))
+
+
+def _enough(ctx: PairContext, job) -> float:
+    """How much clearance :func:`~.trajectory.centre_route` seeks: the pair's bottleneck, at most ``e_H``.
+
+    A passage narrower than the route needs limits the tubes anyway (they cannot shrink much while the
+    nominal moves), and beyond ``e_H`` (the tube that fits ``H`` silent steps) clearance buys nothing;
+    seeking more would only bend the route longer.
+    """
+    return float(min(job.bottleneck, ctx.fit[-1]))
+
+
+def _planned_route(sc: Scenario, ctx: PairContext, job, i: int, j: int, level: int) -> Route:
     s = sc.abstraction
     c = float(job.clearances[level])
     if straight_clear(job, level):  # what a planner and its simplifier end with in open space
@@ -410,7 +429,8 @@ def _analyse_pair(scenario: Scenario, ctx: PairContext, Ri: Region, Rj: Region, 
     }
 
     def evaluate(speed: float, diagnose: bool, cover: bool = True) -> _Attempt:
-        a = _attempt(scenario, Ri, Rj, free, route.waypoints, speed, target, diagnose, float(ctx.fit[1]), cover)
+        a = _attempt(scenario, Ri, Rj, free, route.waypoints, speed, target, diagnose, float(ctx.fit[1]), cover,
+                     ctx.fit)
         if a.samples is None:
             return a
         cost = transition_lower_bound([smp.eps for smp in a.samples], ctx.fit, int(scenario.horizon))
@@ -611,12 +631,14 @@ def _sample(tp: TubeProblem, sol, nom: Nominal, route: np.ndarray) -> TubeSample
 
 def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route: np.ndarray,
              speed: float, target: Polytope, diagnose: bool = True, min_tube: float = 0.0,
-             cover: bool = True) -> _Attempt:
+             cover: bool = True, fit: np.ndarray | None = None) -> _Attempt:
     """Nominal and tubes at one peak speed (state units per step), one sample or (with ``cover``) Remark 2's cover.
 
     With ``diagnose`` false (a probe of the automatic pace) a nominal that fails is reported as ``"no
     feasible nominal"`` without naming the bound it breaks (two more LPs), OSQP's certificate of
     infeasibility is trusted, and a failed first tube LP ends the sample (see :func:`_solve_sample`).
+    With ``fit`` (the offsets ``e_j``) and ``abstraction.shape_nominal`` a single tube is tried again on a
+    nominal shaped for silence (:func:`_shaped`).
     """
     s = scenario.abstraction
     Hz = gauge_matrix(scenario.Z)
@@ -676,7 +698,11 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
     if res.eps0 is not None:
         checks["eps0"] = res.eps0
     if res.sample is not None:
-        return _Attempt((res.sample,), None, {**checks, "D1": True, "D2": True, "cover": "single tube"}, speed, L)
+        sample = res.sample
+        if fit is not None and s.shape_nominal:
+            sample, checks["nominal_shaped"] = _shaped(scenario, Ri, Rj, free, problem, need, nom, route, min_tube,
+                                                       sample, fit, not diagnose)
+        return _Attempt((sample,), None, {**checks, "D1": True, "D2": True, "cover": "single tube"}, speed, L)
     if res.reason != "D.1 fails" or not cover:
         return _Attempt(None, res.reason, {**checks, "D1": res.reason == "D.2 fails", "D2": False}, speed, L)
 
@@ -706,6 +732,30 @@ def _attempt(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, route:
                 **checks, "samples": len(samples), "D1": True, "D2": True,
                 "cover": f"{'x'.join(map(str, shape))} grid pieces of {Ri.name}"}, speed, L)
     return _Attempt(None, reason, cover_checks, speed, L)
+
+
+def _shaped(scenario: Scenario, Ri: Region, Rj: Region, free: FreeSpace, problem, need: float, nom: Nominal,
+            route: np.ndarray, min_tube: float, sample: TubeSample, fit: np.ndarray, probe: bool
+            ) -> tuple[TubeSample, bool]:
+    """The tubes on :func:`~.tubes.shape_nominal`'s nominal when they need fewer sends, else ``sample``.
+
+    ``(sample, shaped)``. The shaped nominal goes through :func:`_solve_sample` like any other (Problem 1,
+    (D.1), (D.2), the second stage, the exact clearance); ``fit`` are the offsets ``e_j`` of costs.py.
+    """
+    H = int(scenario.horizon)
+    f = scenario.abstraction.speed_fraction
+    shaped = shape_nominal(problem(nom), scenario.Z, scenario.U.scaled(f), free.blocking, free.outer,
+                           _hold(need, need + 1.0), fit)
+    if shaped is None:
+        return sample, False
+    centres, inputs = shaped
+    nom2 = Nominal(centers=centres, inputs=inputs, reference=nom.reference)
+    res = _solve_sample(scenario, Ri, Rj, problem(nom2), need, nom2, route, min_tube, probe=probe)
+    if res.sample is None:
+        return sample, False
+    if transition_lower_bound([res.sample.eps], fit, H) < transition_lower_bound([sample.eps], fit, H):
+        return res.sample, True
+    return sample, False
 
 
 def _nominal(scenario: Scenario, free: FreeSpace, route: np.ndarray, start: np.ndarray, goal: np.ndarray,

@@ -199,6 +199,7 @@ class RouteJob:
     hi: FloatArray
     clearances: tuple[float, ...]
     sets: tuple[tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray], ...]
+    bottleneck: float = 0.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -453,7 +454,7 @@ def route_job(free: FreeSpace, start: FloatArray, goal: FloatArray, bottleneck: 
     least = max(float(least), 0.0)
     ladder = [c for c in (first, 0.5 * first) if c > least] + [least]
     levels = tuple(dict.fromkeys(round(c, 12) for c in ladder))
-    return RouteJob(start, goal, lo, hi, levels, tuple(free.inflated(c) for c in levels))
+    return RouteJob(start, goal, lo, hi, levels, tuple(free.inflated(c) for c in levels), float(bottleneck))
 
 
 # ---------------------------------------------------------------- nominal trajectory (OSQP)
@@ -919,3 +920,126 @@ def nominal_failure(model: LTIModel, U: Polytope, free: FreeSpace, route: FloatA
     if nominal_trajectory(model, U, free, route, start, goal, L, 1.0, corridor=np.inf, feasibility_only=True):
         return f"input bound speed_fraction * U = {speed_fraction:g} U"
     return f"input bound U: no input sequence joins start and goal in L = {L} steps"
+
+
+# ---------------------------------------------------------------- centring a route in narrow passages
+#: Spacing of the points a route is resampled at before centring, in widths of Z (Z-gauge units).
+CENTRE_SPACING = 0.1
+#: Most displacement of a point per centring round (Z-gauge units), and the rounds.
+CENTRE_STEP = 0.1
+CENTRE_ROUNDS = 4
+#: Weight of the route's bending (sum of |second differences|, 1-norm) against the clearance gained.
+CENTRE_BEND = 1.0
+
+
+def _distance_pieces(Z: Polytope, P: Polytope) -> tuple[FloatArray, FloatArray]:
+    """``(G, g)`` with ``max_r (G_r x - g_r)`` the separating-axis lower bound of the Z-gauge distance to ``P``.
+
+    The same pieces as :func:`~ncs_ltl.geometry.distance_to_blocking` with ``exact=False`` (facets of ``P``,
+    then of ``Z``): each is linear, so each bounds the distance from below everywhere.
+    """
+    Hz = gauge_matrix(Z)
+    hz = Z.support(-P.H)
+    G = np.vstack([P.H / hz[:, None], -Hz])
+    g = np.concatenate([P.b / hz, P.support(-Hz)])
+    return G, g
+
+
+def centre_route(route: FloatArray, free: FreeSpace, enough: float, sets) -> FloatArray:
+    """The route moved towards the middle of the passages it crosses, or ``route`` itself.
+
+    A route from OMPL's simplifier (or a grid path after shortcutting) hugs its inflated obstacles, so it
+    passes a gap off its middle, and the tubes around it (bounded by ``eps_bar`` of the nominal's
+    centres) are smaller there than the gap allows. On the example the direct route R2 -> R3 crossed the
+    unit gap between O2 and O1 at clearance 0.37 instead of 0.5: tubes of 0.31 to 0.39, two silent steps,
+    where 0.5 allows three.
+
+    The route is resampled at :data:`CENTRE_SPACING`; then, in a few rounds (a sequential LP, on
+    HiGHS), each interior point ``q_k = p_k + y_k`` (``|y_k|_inf <= CENTRE_STEP``) maximises
+    ``sum_k min(t_k, enough) - CENTRE_BEND * sum_k |q_{k+1} - 2 q_k + q_{k-1}|_1``, where ``t_k`` is
+    below the linearisation at ``p_k`` of each blocking set's distance (convex, so its tangent bounds it
+    from below: ``t_k`` never overstates the clearance) and below the inner distance to the outer
+    polytope's facets (linear), and ``t_k`` keeps at least ``min(clearance(p_k), enough)``. ``enough``
+    is the tube size beyond which clearance buys nothing (the one that already fits ``H`` silent
+    steps). Every segment of the result is then checked exactly at the route's clearance level
+    (``sets``, :meth:`FreeSpace.inflated`); if one fails, the route is returned unchanged.
+    """
+    from scipy.optimize import linprog
+
+    R = np.asarray(route, dtype=float)
+    Hz = gauge_matrix(free.Z)
+    seg = np.max(np.abs(np.diff(R, axis=0) @ Hz.T), axis=1)  # segment lengths in the Z-gauge
+    pts = [R[:1]]
+    for a, b, s in zip(R[:-1], R[1:], seg):
+        k = max(int(math.ceil(s / CENTRE_SPACING)), 1)
+        pts.append(a[None, :] + (b - a)[None, :] * (np.arange(1, k + 1) / k)[:, None])
+    P = np.vstack(pts)
+    K, n = P.shape
+    if K < 3:
+        return R
+    pieces = [_distance_pieces(free.Z, Q) for Q in free.blocking]
+    Ho, bo = free.outer.H, free.outer.b
+    ho = free.Z.support(Ho)
+    inner = np.arange(1, K - 1)
+    M = inner.size
+    # Variables: y (M n) | t (M) | b (K-2 points' second differences, n each: |.|_1 bounds).
+    ny, nt = M * n, M
+    nb = M * n
+    nvar = ny + nt + nb
+    for _ in range(CENTRE_ROUNDS):
+        X = P[inner]
+        clear = inner_distance(X, free.Z, free.outer)
+        rows, cols, vals, rhs = [], [], [], []
+        r = 0
+
+        def add(k_idx, coef_y, coef_t, b_rhs):
+            # coef_y (cnt, n) on y_k, coef_t (cnt,) on t_k: coef_y . y_k + coef_t t_k <= b_rhs
+            nonlocal r
+            cnt = k_idx.size
+            rr = np.arange(r, r + cnt)
+            rows.extend([np.repeat(rr, n), rr])
+            cols.extend([(k_idx[:, None] * n + np.arange(n)[None, :]).reshape(-1), ny + k_idx])
+            vals.extend([coef_y.reshape(-1), coef_t])
+            rhs.append(b_rhs)
+            r += cnt
+
+        idx = np.arange(M)
+        # Outer facets: t_k <= (bo_f - Ho_f (p_k + y_k)) / ho_f.
+        for f in range(Ho.shape[0]):
+            add(idx, np.broadcast_to(Ho[f] / ho[f], (M, n)), np.ones(M), (bo[f] - X @ Ho[f]) / ho[f])
+        for G, g in pieces:
+            val = X @ G.T - g[None, :]
+            act = val.argmax(axis=1)
+            d = val.max(axis=1)
+            clear = np.minimum(clear, np.maximum(d, 0.0))
+            near = np.flatnonzero(d < enough + 2 * CENTRE_STEP)
+            if near.size:  # t_k <= G_r (p_k + y_k) - g_r for the active piece r
+                add(near, -G[act[near]], np.ones(near.size), d[near])
+        # Second differences: |q_{k+1} - 2 q_k + q_{k-1}| <= b_k per coordinate, q = p + y (y = 0 at the ends).
+        for sign in (1.0, -1.0):
+            for a in range(n):
+                base = P[inner + 1, a] - 2 * P[inner, a] + P[inner - 1, a]
+                rr = np.arange(r, r + M)
+                for off, w in ((-1, 1.0), (0, -2.0), (1, 1.0)):
+                    j = idx + off
+                    ok = (j >= 0) & (j < M)
+                    rows.append(rr[ok])
+                    cols.append(j[ok] * n + a)
+                    vals.append(np.full(int(ok.sum()), sign * w))
+                rows.append(rr)
+                cols.append(ny + nt + idx * n + a)
+                vals.append(-np.ones(M))
+                rhs.append(-sign * base)
+                r += M
+        A = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, nvar))
+        c = np.concatenate([np.zeros(ny), -np.ones(nt), np.full(nb, CENTRE_BEND)])
+        t_lo = np.minimum(np.maximum(clear, 0.0), enough)
+        bounds = ([(-CENTRE_STEP, CENTRE_STEP)] * ny + [(lo_, enough) for lo_ in t_lo] + [(0, None)] * nb)
+        res = linprog(c, A_ub=A, b_ub=np.concatenate(rhs), bounds=bounds, method="highs")
+        if res.status != 0:
+            break
+        P = P.copy()
+        P[inner] += res.x[:ny].reshape(M, n)
+    if not all(_segment_ok(a, b, *sets) for a, b in zip(P[:-1], P[1:])):
+        return R
+    return P

@@ -340,3 +340,173 @@ def cover_pieces(R: Polytope, shape: tuple[int, ...]) -> list[CoverPiece]:
             continue
         pieces.append(CoverPiece(centre, piece.vertices))
     return pieces
+
+
+# ---------------------------------------------------------------- a nominal shaped for silence
+def silence_cost(e: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(slopes, widths)`` of the convex piecewise-linear cost that interpolates ``1 / j`` at ``eps = e_j``.
+
+    ``e_j`` (``j = 1 .. H``, :func:`~ncs_ltl.abstraction.costs.fit_offsets`) is the least tube size that
+    admits ``j`` silent steps, so ``1 / j`` is the fewest sends per step that a run of such tubes allows.
+    The points are convex in ``eps`` (``e_j`` grows about linearly in ``j``, ``1 / j`` is convex); below
+    ``e_1`` no tube exists and beyond ``e_H`` the cost stays ``1 / H``. Segment ``j`` runs from ``e_j`` to
+    ``e_{j+1}`` (``widths``) at ``slopes[j]`` (negative, increasing).
+    """
+    ej = np.asarray(e, dtype=float)[1:]
+    widths = np.diff(ej)
+    return np.diff(1.0 / np.arange(1, ej.size + 1)) / widths, widths
+
+
+#: Most a centre of :func:`shape_nominal` moves, in each coordinate (state units).
+SHAPE_MOVE = 0.5
+
+
+def shape_nominal(tp: TubeProblem, Z: Polytope, input_bound: Polytope, blocking: tuple[Polytope, ...],
+                  outer: Polytope, eps0: float, e: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+    """A nominal of the same ``L`` shaped for silence: ``(centres, inputs)``, or None when its LP fails.
+
+    The second stage already gives, on a fixed nominal, the largest tubes Problem 1 admits (on the
+    example every positive weighting of ``eps`` gave the same tubes and costs): what limits them is the
+    nominal, through ``eps_bar`` of its centres and through the input its motion leaves to the vertex
+    inputs (a tube shrinks by at most ``h_{BU}`` less the nominal's own input and ``W`` per step). So
+    this moves the nominal.
+
+    Problem 1's constraints are linear in the nominal ``xhat`` as well as in the tube sizes and vertex
+    inputs; only ``eps_l <= eps_bar(xhat_l)`` is not (the clearance is a minimum of convex distances).
+    Each blocking set's Z-gauge distance is a maximum of linear pieces
+    (:func:`~ncs_ltl.abstraction.trajectory._distance_pieces`), each of which bounds it from below
+    everywhere, so ``eps_l <= piece(xhat_l)`` (the piece active at the current nominal) keeps the tube
+    clear of that set wherever the nominal moves. With those rows, the nominal (``xhat_{l+1} = A xhat_l
+    + B uhat_l``, ``uhat_l`` in ``input_bound``, the nominal's share of U; ``xhat_0`` fixed, every
+    centre within :data:`SHAPE_MOVE` of the current one), the tube sizes (``eps_0 = eps0``, at most
+    ``e_H``) and the vertex inputs are one LP (on HiGHS). Its objective is :func:`silence_cost` summed
+    over the steps ``1 .. L``, in incremental form (exact for a convex piecewise-linear cost). The vertex
+    rows are kept only for the facets of Z that each vertex lies on: a relaxation, since the tubes are
+    recomputed exactly. ``xhat_L`` may move inside the target with its tube.
+
+    Only the nominal is kept: the caller solves Problem 1 and its second stage on it as on any nominal,
+    with (D.1), (D.2) and the exact clearance, and keeps it only when its tubes need fewer sends, so
+    nothing downstream changes and Theorem 1 applies as before.
+    """
+    from .trajectory import _distance_pieces
+
+    A, B, Hz, Zv = tp.A, tp.B, tp.Hz, tp.Zv
+    L, n, m, p, q = tp.L, A.shape[0], B.shape[1], Zv.shape[0], Hz.shape[0]
+    pieces = [_distance_pieces(Z, P) for P in blocking]
+    ho = Z.support(outer.H)
+    slopes, widths = silence_cost(e)
+    nseg = slopes.size
+    # Columns: x_0..x_L | uhat_0..uhat_{L-1} | eps_0..eps_L | u_{l,s} | s_{l,j} (l = 1..L, j = 1..H-1).
+    nx, nu, ne, nv, nc = (L + 1) * n, L * m, L + 1, L * p * m, L * nseg
+    ox, ou, oe, ov, oc = 0, nx, nx + nu, nx + nu + ne, nx + nu + ne + nv
+    nvar = oc + nc
+    G = (Zv @ A.T) @ Hz.T  # (p, q): Hz_k . A z_s
+    on_facet = (Zv @ Hz.T) >= 1.0 - 1e-9
+    HA, HB = Hz @ A, Hz @ B
+    centres = tp.centers.copy()
+    eps_cap = float(e[-1])  # beyond e_H a larger tube buys nothing (the cost is flat)
+    # A row of a set (or outer facet) whose piece is at least `reach` now cannot bind: no centre moves
+    # more than SHAPE_MOVE per coordinate and no tube exceeds eps_cap.
+    g1 = max([float(np.abs(Gp).sum(axis=1).max()) for Gp, _ in pieces]
+             + [float((np.abs(outer.H).sum(axis=1) / ho).max())])
+    reach = eps_cap + SHAPE_MOVE * g1 + 1e-9
+    R, C, V, lo, hi = [], [], [], [], []
+    row = 0
+
+    def block(r, c, v, rlo, rhi):
+        nonlocal row
+        R.append(np.asarray(r) + row)
+        C.append(np.asarray(c))
+        V.append(np.asarray(v, dtype=float))
+        lo.append(np.asarray(rlo, dtype=float))
+        hi.append(np.asarray(rhi, dtype=float))
+        row += len(rlo)
+
+    # Dynamics x_{l+1} - A x_l - B uhat_l = 0, rows l n + a.
+    k, a = np.divmod(np.arange(L * n), n)
+    rr = k * n + a
+    block(np.concatenate([rr, np.repeat(rr, n), np.repeat(rr, m)]),
+          np.concatenate([ox + (k + 1) * n + a, ox + (k[:, None] * n + np.arange(n)).reshape(-1),
+                          ou + (k[:, None] * m + np.arange(m)).reshape(-1)]),
+          np.concatenate([np.ones(L * n), -np.tile(A.reshape(-1), L), -np.tile(B.reshape(-1), L)]),
+          np.zeros(L * n), np.zeros(L * n))
+    # Tube rows (l, s, k): HA_k x_l + G[s,k] eps_l + HB_k u_{l,s} - Hz_k x_{l+1} - eps_{l+1} <= -hW_k.
+    r = np.flatnonzero(np.tile(on_facet.reshape(-1), L))
+    l_of, s_of, k_of = r // (p * q), (r // q) % p, r % q
+    r = np.arange(r.size)
+    ls = l_of * p + s_of
+    block(np.concatenate([np.repeat(r, n), np.repeat(r, n), r, r, np.repeat(r, m)]),
+          np.concatenate([ox + (l_of[:, None] * n + np.arange(n)).reshape(-1),
+                          ox + ((l_of + 1)[:, None] * n + np.arange(n)).reshape(-1),
+                          oe + l_of, oe + l_of + 1, ov + (ls[:, None] * m + np.arange(m)).reshape(-1)]),
+          np.concatenate([HA[k_of].reshape(-1), -Hz[k_of].reshape(-1), G[s_of, k_of], -np.ones(r.size),
+                          HB[k_of].reshape(-1)]),
+          np.full(r.size, -np.inf), -tp.hW[k_of])
+    # Terminal: H_j x_L + eps_L max_s H_j z_s <= b_j.
+    Hj, bj = tp.target.H, tp.target.b
+    kt = Hj.shape[0]
+    block(np.concatenate([np.repeat(np.arange(kt), n), np.arange(kt)]),
+          np.concatenate([np.tile(ox + L * n + np.arange(n), kt), np.full(kt, oe + L)]),
+          np.concatenate([Hj.reshape(-1), (Hj @ Zv.T).max(axis=1)]), np.full(kt, -np.inf), bj)
+    # Vertex inputs in U, nominal inputs in the nominal's share: column bounds for a box, else rows.
+    for off, count, P_u in ((ov, L * p, tp.U), (ou, L, input_bound)):
+        if P_u.box is not None:
+            continue
+        ku = P_u.H.shape[0]
+        ru = np.arange(count * ku)
+        block(np.repeat(ru, m), off + ((ru // ku)[:, None] * m + np.arange(m)).reshape(-1),
+              np.tile(P_u.H.reshape(-1), count), np.full(ru.size, -np.inf), np.tile(P_u.b, count))
+    # Clearance, steps 1..L: eps_l - (G_r x_l - g_r) <= 0 for the piece active at the current centre.
+    steps = np.arange(1, L + 1)
+    for Gp, gp in pieces:
+        val = centres[steps] @ Gp.T - gp[None, :]
+        act = val.argmax(axis=1)
+        st = steps[val.max(axis=1) < reach]
+        a_st = act[val.max(axis=1) < reach]
+        rs = np.arange(st.size)
+        block(np.concatenate([rs, np.repeat(rs, n)]),
+              np.concatenate([oe + st, ox + (st[:, None] * n + np.arange(n)).reshape(-1)]),
+              np.concatenate([np.ones(st.size), -Gp[a_st].reshape(-1)]), np.full(st.size, -np.inf),
+              -gp[a_st])
+    # Outer polytope: Ho_f x_l + eps_l h_Z(Ho_f) <= bo_f.
+    for f in range(outer.H.shape[0]):
+        st = steps[(outer.b[f] - centres[steps] @ outer.H[f]) / ho[f] < reach]
+        rs = np.arange(st.size)
+        block(np.concatenate([np.repeat(rs, n), rs]),
+              np.concatenate([ox + (st[:, None] * n + np.arange(n)).reshape(-1), oe + st]),
+              np.concatenate([np.tile(outer.H[f], st.size), np.full(st.size, ho[f])]),
+              np.full(st.size, -np.inf), np.full(st.size, outer.b[f]))
+    # Cost in incremental form (exact for a convex piecewise-linear cost): the segment
+    # s_{l,j} in [0, e_{j+1} - e_j] costs slope_j < 0 per unit, and sum_j s_{l,j} <= eps_l - e_1.
+    rs = np.arange(L)
+    block(np.concatenate([np.repeat(rs, nseg), rs]), np.concatenate([oc + np.arange(L * nseg), oe + 1 + rs]),
+          np.concatenate([np.ones(L * nseg), -np.ones(L)]), np.full(L, -np.inf), np.full(L, -float(e[1])))
+    Am = sparse.csc_matrix((np.concatenate(V), (np.concatenate(R), np.concatenate(C))), shape=(row, nvar))
+    col_lo = np.full(nvar, -np.inf)
+    col_hi = np.full(nvar, np.inf)
+    col_lo[ox: ox + nx] = (centres - SHAPE_MOVE).reshape(-1)
+    col_hi[ox: ox + nx] = (centres + SHAPE_MOVE).reshape(-1)
+    col_lo[ox: ox + n] = col_hi[ox: ox + n] = centres[0]
+    col_lo[oe: oe + ne] = 0.0
+    col_hi[oe: oe + ne] = eps_cap
+    for off, count, P_u in ((ov, L * p, tp.U), (ou, L, input_bound)):
+        if P_u.box is not None:
+            col_lo[off: off + count * m] = np.tile(P_u.box[0], count)
+            col_hi[off: off + count * m] = np.tile(P_u.box[1], count)
+    col_lo[oe] = col_hi[oe] = eps0
+    cost = np.zeros(nvar)
+    cost[oc:] = np.tile(slopes, L)
+    col_lo[oc:] = 0.0
+    col_hi[oc:] = np.tile(widths, L)
+    _, z = LP(Am, np.concatenate(lo), np.concatenate(hi), col_lo, col_hi, cost).solve()
+    if z is None:
+        return None
+    uhat = z[ou: ou + nu].reshape(L, m)
+    # Back into the share (HiGHS meets it to its tolerance) by scaling each input, as the nominal QP does.
+    scale = np.max(uhat @ input_bound.H.T / input_bound.b[None, :], axis=1)
+    uhat = uhat / np.maximum(scale, 1.0)[:, None]
+    x = np.empty((L + 1, n))
+    x[0] = centres[0]
+    for k_ in range(L):  # the recursion is inherently sequential
+        x[k_ + 1] = A @ x[k_] + B @ uhat[k_]
+    return x, uhat
