@@ -187,6 +187,7 @@ def test_second_stage_grows_tubes_over_the_paper_objective(paper_scenario):
     # both (the automatic pace would choose other speeds for other tubes).
     raw = copy.deepcopy(paper_scenario.raw)
     raw["abstraction"]["nominal_speed"] = 2.0
+    raw["abstraction"]["shape_nominal"] = False  # the same nominal for both (shaping moves it)
     both = build_abstraction(scenario_from_dict(raw))
     raw["abstraction"]["second_stage"] = False
     first_only = build_abstraction(scenario_from_dict(raw))

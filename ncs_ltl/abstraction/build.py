@@ -57,8 +57,8 @@ from .planner import planner, route_seed
 from .shapes import keepability
 from .system import Abstraction, SelfLoop, Transition, TubeSample
 from .trajectory import (
-    ClearanceGrid, FreeSpace, Nominal, Route, auto_speed, centre_route, grid_route, nominal_failure, nominal_trajectory, route_job,
-    steps_for, straight_clear,
+    ClearanceGrid, FreeSpace, Nominal, Route, auto_speed, centre_route, grid_route, nominal_failure,
+    nominal_trajectory, route_job, steps_for, straight_clear,
 )
 from .tubes import (
     TubeProblem, assemble, check_d2, cover_grids, cover_pieces, d2_caps, eps0_needed, shape_nominal,
