@@ -927,7 +927,7 @@ def nominal_failure(model: LTIModel, U: Polytope, free: FreeSpace, route: FloatA
 CENTRE_SPACING = 0.1
 #: Most displacement of a point per centring round (Z-gauge units), and the rounds.
 CENTRE_STEP = 0.1
-CENTRE_ROUNDS = 4
+CENTRE_ROUNDS = 2
 #: Weight of the route's bending (sum of |second differences|, 1-norm) against the clearance gained.
 CENTRE_BEND = 1.0
 
