@@ -224,7 +224,10 @@ def test_unsatisfiable_on_the_abstraction_is_refused(paper_scenario, paper_abstr
 def test_a_refused_formula_leaves_the_run_bit_identical(paper_scenario, paper_abstraction, phi1_plan):
     sc, ab = paper_scenario, paper_abstraction
     plain = simulate(sc, ab, phi1_plan, STEPS, "uniform", 0)
-    bad = [(100, "p1 & ("), (500, "G F p9"), (800, "F p3 & X p4"), (900, "F G p1 & F G p2"), (1200, "G p1")]
+    # 'Always in a region' the robot is not heading to at 1200 has no plan (where it heads depends on the tubes).
+    h = heading_at(sc, ab, phi1_plan, 1200)
+    always = "G " + next(ab.labels[r] for r in ab.states if r != h)
+    bad = [(100, "p1 & ("), (500, "G F p9"), (800, "F p3 & X p4"), (900, "F G p1 & F G p2"), (1200, always)]
     r = simulate(sc, ab, phi1_plan, STEPS, "uniform", 0, switches=bad)
     assert [rec.accepted for rec in r.switches] == [False] * 5
     assert len(r.segments) == 1

@@ -31,6 +31,12 @@ nothing, a shortest path on the clearance grid (:func:`grid_route`), which finds
 a passage whenever the grid resolves one. Sampling planners miss a narrow gap
 within any fixed budget with positive probability; the grid search does not, and
 it costs one Dijkstra on a sparse graph of at most 20,000 cells.
+
+Centring (setting ``centre_routes``). A shortened route hugs its inflated
+obstacles, so it passes a gap off its middle and the tubes around it are
+smaller than the gap allows; :func:`centre_route` moves it towards the middle of
+the passages, up to the pair's bottleneck clearance (a sequential LP on
+linearised distances, every segment checked exactly afterwards).
 """
 
 from __future__ import annotations

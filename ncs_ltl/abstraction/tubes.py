@@ -36,6 +36,16 @@ uniform disturbance, k in [0, 800]) the margins matter: with
 phi3, with 1 it sent 168 / 205 / 221, and a weight of 4 changed nothing more
 (171 / 206 / 222); the paper's objective alone gives tubes that shrink to
 about ``W`` after the start.
+
+On a fixed nominal the second stage's tubes are the largest Problem 1 admits
+(each ``eps_l`` maximised alone is no larger; ``test/test_tube_shaping.py``),
+so no other objective can make them larger: what limits them is the nominal,
+through ``eps_bar`` of its centres and through the input its motion leaves to
+the vertex inputs. :func:`shape_nominal` (setting ``shape_nominal``) moves the
+nominal with its tubes in one LP; the tubes on the moved nominal are then
+solved and checked as on any nominal. On the example it took the lower bound
+of a phi2 lap from 50 to 30 sends and of a phi1 lap from 56 to 40, in fewer
+steps per lap (136 and 178 against 148 and 204).
 """
 
 from __future__ import annotations
