@@ -341,7 +341,8 @@ class TubeTracker:
         self.Zv = np.asarray(controller.abstraction.Z_vertices, dtype=float)
         self.axes = tuple(axes)
         self._shapes: dict[int, Shape] = {}
-        self._unit: dict[int, tuple[FloatArray, FloatArray]] = {}
+        self._unit: dict[int, tuple[FloatArray, FloatArray]] = {}  # id(H) -> (H, its row norms)
+        self._unit_shape: Shape | None = None
         self._last: int | None = None
 
     def _slot(self, k: int, x: FloatArray) -> Any:
@@ -360,24 +361,35 @@ class TubeTracker:
         return self._margin(self._slot(k, xv), xv)
 
     def _margin(self, slot: Any, x: FloatArray) -> float:
-        key = id(slot)
-        unit = self._unit.get(key)
-        if unit is None:
-            norms = np.linalg.norm(slot.H, axis=1)
-            unit = self._unit[key] = (slot.H / norms[:, None], slot.b / norms)
-        return float((unit[1] - unit[0] @ x).min())
+        # The row norms per H (the tubes of a plan share a few H arrays; each step is a new slot).
+        H = slot.H
+        got = self._unit.get(id(H))
+        if got is None or got[0] is not H:
+            got = self._unit[id(H)] = (H, np.sqrt(np.einsum("ij,ij->i", H, H)))
+        return float(((slot.b - H @ x) / got[1]).min())
 
     def shape(self, slot: Any) -> Shape:
-        """The projected shape of a tube slot (built once)."""
+        """The projected shape of a tube slot (built once).
+
+        A tube ``c + eps Z`` is the unit shape's outline (``Z`` projected, its hull computed once) scaled by
+        ``eps`` and moved to ``c``: the same points as its own hull, without a hull per tube.
+        """
         key = id(slot)
         if key not in self._shapes:
-            if slot.center is not None:
-                V = slot.center + slot.eps * self.Zv
+            if slot.center is not None and slot.eps > 0:
+                if self._unit_shape is None:
+                    self._unit_shape = shape_of("tube", "", self.Zv, self.axes)
+                u = self._unit_shape
+                c = np.asarray(slot.center, dtype=float)[list(self.axes)]
+                self._shapes[key] = Shape("tube", str(slot.label), c + float(slot.eps) * u.points, u.triangles,
+                                          u.edges)
+            elif slot.center is not None:
+                self._shapes[key] = shape_of("tube", str(slot.label), slot.center + slot.eps * self.Zv, self.axes)
             else:
                 from .geometry import Polytope
 
                 V = Polytope.from_hrep(slot.H, slot.b).vertices
-            self._shapes[key] = shape_of("tube", str(slot.label), V, self.axes)
+                self._shapes[key] = shape_of("tube", str(slot.label), V, self.axes)
         return self._shapes[key]
 
     def at(self, k: int, x: ArrayLike) -> tuple[Any, float, bool]:

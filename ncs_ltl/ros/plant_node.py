@@ -494,7 +494,7 @@ class PlantNode(NcsNode):
         self.diag_pub = V.publisher(self, V.TOPIC_DIAGNOSTICS)
         self._diag_timer = self.steady_timer(1.0, self._publish_diagnostics)
         self._viz_key = ""  # the plan the tube tracker follows
-        self._viz_pending: list = []  # lockstep: the viz messages of the steps since the last state sent
+        self._viz_pending: list = []  # lockstep: what the view must draw of the steps since the last state sent
 
     def _start_viz(self, info: dict[str, Any], horizon: int, sched: Any = None) -> None:
         """The run's view, projected as the paired controller's scene, its tubes from the controller's plan."""
@@ -513,7 +513,8 @@ class PlantNode(NcsNode):
         self.events = V.RunEvents(axes, self.period_ns, tracker, tag=self.binding.prefix(),
                                   history=r.history if r is not None else None,
                                   transmissions=r.states_sent if r is not None else 0)
-        self.events.position_bytes(np.zeros(len(axes)), 0)  # before k = 0: the encoder's imports, the step's template
+        self.events.warm_up(self.protocol.plant.x if self.protocol is not None else self.scenario.x0,
+                            self.protocol.k if self.protocol is not None else 0)  # first-use costs before k = 0
         self.outside_tube = 0
 
     def _tracker(self, prefix: Sequence[str], cycle: Sequence[str], horizon: int, axes: Sequence[int],
@@ -559,6 +560,7 @@ class PlantNode(NcsNode):
         """Follow a new plan from ``start_step`` on (a task switch): the current tube and the margins are its tubes'."""
         if self.events is None or self.protocol is None:
             return
+        self._viz_flush()  # the steps before drawn with the plan they ran under
         first = (list(prefix) or list(cycle))[0]
         tracker = self._tracker(prefix, cycle, self.protocol.horizon, self.events.axes, start=start_step,
                                 region=first)
@@ -567,24 +569,44 @@ class PlantNode(NcsNode):
     def _viz_step(self) -> None:
         proto = self.protocol
         assert proto is not None and self.events is not None
-        self._viz_publish(self.events.step(proto.k, proto.plant.x, last=proto.k >= proto.steps))
-        if self.events.margin < -TUBE_TOL:
-            self.outside_tube += 1
-            if self.outside_tube == 1:
-                self.get_logger().warning(f"x_{proto.k} is outside its tube X*_k (by {-self.events.margin:.3g})")
+        self._viz(("step", proto.k, proto.plant.x.copy(), proto.k >= proto.steps))
 
-    def _viz_publish(self, events: list) -> None:
-        """Lockstep: kept until the next state is sent (then published while the controller computes); paced: now."""
+    def _viz(self, item: tuple) -> None:
+        """Draw a step, a state message or a packet: in lockstep later, at the next flush; paced: now.
+
+        In lockstep the view's work (its messages, and the margins behind them) waits until the next state is
+        sent and is done while the controller computes the packet, when the plant would only wait: measured
+        on the 800-step run, the same work done in each step slowed the run by a quarter. Items are done in
+        their order, so a packet's margin is its step's.
+        """
         if self.step_interval == 0:
-            self._viz_pending.extend(events)
+            self._viz_pending.append(item)
             return
-        for topic, _, raw in events:
+        self._viz_do(item)
+
+    def _viz_do(self, item: tuple) -> None:
+        ev = self.events
+        assert ev is not None
+        kind, k = item[0], item[1]
+        if kind == "step":
+            out = ev.step(k, item[2], last=item[3])
+            if ev.margin < -TUBE_TOL:
+                self.outside_tube += 1
+                if self.outside_tube == 1:
+                    self.get_logger().warning(f"x_{k} is outside its tube X*_k (by {-ev.margin:.3g})")
+        elif kind == "state":
+            out = ev.transmission(k, item[2])
+        elif kind == "packet":
+            out = ev.packet(k, {**item[2], "margin": ev.margin})
+        else:  # "finish"
+            out = ev.finish(k)
+        for topic, _, raw in out:
             self.viz_pubs[topic].publish(raw)
 
     def _viz_flush(self) -> None:
         pending, self._viz_pending = self._viz_pending, []
-        for topic, _, raw in pending:
-            self.viz_pubs[topic].publish(raw)
+        for item in pending:
+            self._viz_do(item)
 
     def _viz_counters(self) -> dict[str, Any]:
         if self.events is None:
@@ -807,7 +829,7 @@ class PlantNode(NcsNode):
             return
         self.state_pub.publish(proto.state_message(resend))
         if self.events is not None:
-            self._viz_publish(self.events.transmission(proto.k, proto.plant.x))
+            self._viz(("state", proto.k, proto.plant.x.copy()))
             self._viz_flush()
         self.debug(lambda: f"state k = {proto.k} sent" + (" (resend)" if resend else "")
                    + f": x = {proto.plant.x.tolist()}")
@@ -867,9 +889,8 @@ class PlantNode(NcsNode):
         self.round_trips.append(time.monotonic() - self._sent_at)
         if self.events is not None:
             c = proto.counters
-            self._viz_publish(self.events.packet(verdict.k, {
-                "l_star": verdict.l_star, "transmissions": c["states_sent"] - c["resends"], "resends": c["resends"],
-                "margin": self.events.margin}))
+            self._viz(("packet", verdict.k, {"l_star": verdict.l_star, "transmissions": c["states_sent"] - c["resends"],
+                                             "resends": c["resends"]}))
         self.debug(lambda: f"packet for k = {verdict.k} accepted: l* = {verdict.l_star}, next state at "
                            f"k = {verdict.next_comm_step}")
         if self.step_interval == 0:
@@ -930,7 +951,7 @@ class PlantNode(NcsNode):
                 timer.cancel()
         self._publish_truth(self.protocol.final_message(), stepped=False)
         if self.events is not None:  # a run that ends early (the plant gave up): its path so far
-            self._viz_publish(self.events.finish(self.protocol.k))
+            self._viz(("finish", self.protocol.k))
         self._viz_flush()
 
     def _final_counters(self) -> dict[str, Any]:

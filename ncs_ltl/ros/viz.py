@@ -931,12 +931,27 @@ class RunEvents:
         return self._template(("trajectory", q), make).render(stamp=_split(t_ns), id=int(chunk), points=coords)
 
     def tube_bytes(self, slot: Any, t_ns: int) -> bytes:
-        """The current tube's marker: encoded once per tube, then only restamped."""
-        def make() -> CdrTemplate:
-            data = tube_marker(self.tracker.shape(slot), 0, tag=self.tag)
-            return CdrTemplate(TYPE_MARKER, data, _stamp_fields(data))
+        """The current tube's marker, from a template per outline size and text length (points written in place).
 
-        return self._template(("tube", id(slot)), make).render(stamp=_split(t_ns))
+        A tube per chunk: encoding each anew cost about 0.7 ms (mcap_ros2's encoder), most of the view's
+        per-step cost in a lockstep run.
+        """
+        shape = self.tracker.shape(slot)
+        kind, pts = _outline_points(shape, "current_tube")
+        text = (self.tag + shape.name).encode()
+        q = len(pts)
+
+        def make() -> CdrTemplate:
+            sv = _sentinel_doubles(3 * q)
+            data = tube_marker(shape, 0, tag=self.tag)
+            data["points"] = [{"x": sv[3 * i], "y": sv[3 * i + 1], "z": sv[3 * i + 2]} for i in range(q)]
+            data["text"] = (_TEXT_SENTINEL * len(text)).decode()
+            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "points": (f"{3 * q}d", sv),
+                                                   "text": (f"{len(text)}s", _TEXT_SENTINEL * len(text))})
+
+        coords = tuple(v for d in pts for v in _xyz(d))
+        return self._template(("tube", kind, q, len(text)), make).render(stamp=_split(t_ns), points=coords,
+                                                                         text=text)
 
     def metrics_bytes(self, values: Mapping[str, float], t_ns: int) -> bytes:
         names = tuple(str(k) for k in values)
@@ -948,6 +963,24 @@ class RunEvents:
 
         return self._template(("metrics", names), make).render(
             stamp=_split(t_ns), values=tuple(float(v) for v in values.values()))
+
+    def warm_up(self, x: ArrayLike, k: int = 0) -> None:
+        """Pay the first-use costs before the run: every encoder, template and the first tube's shape.
+
+        mcap_ros2 parses a type's definition the first time it encodes it, scipy's hull is imported with the
+        first tube, and each template is encoded once: about 100 ms in all, which would otherwise fall on the
+        run's first steps (measured on the lockstep run: the view's per-step work cost 4 times its steady
+        cost). Nothing is emitted or counted; ``x`` is the state at step ``k`` (for the first tube).
+        """
+        xv = np.asarray(x, dtype=float)
+        p = xv[self.axes]
+        self.position_bytes(p, 0)
+        self.metrics_bytes(dict.fromkeys(METRICS, 0.0), 0)
+        self.trajectory_bytes(0, np.zeros((self.chunk + 1, len(self.axes))), 0)
+        self.transmissions_bytes([(self.n_transmissions, k, p, 0)])
+        encode(TYPE_PATH, path_msg(np.zeros((2, len(self.axes))), self.period_ns, 0))
+        if self.tracker is not None:
+            self.tube_bytes(self.tracker.at(k, xv)[0], 0)
 
     # ------------------------------------------------------------ the events
     def _tube(self, k: int) -> list[Event]:
@@ -1023,8 +1056,17 @@ class RunEvents:
 
 # ---------------------------------------------------------------- for the nodes
 def publisher(node: Any, topic: str) -> Any:
-    """An rclpy publisher of a topic of :data:`TOPICS`, with its QoS (it publishes CDR bytes or messages)."""
-    return node.create_publisher(_message_class(TOPICS[topic].type_name), topic, qos_profile(topic))
+    """An rclpy publisher of a topic of :data:`TOPICS`, with its QoS (it publishes CDR bytes or messages).
+
+    Without rclpy's default event handlers (a warning on a subscriber with incompatible QoS or type): each
+    adds a waitable to every wait of the node's executor, and the plant's eight viz writers made its every
+    step slower, publishing or not (measured: with every viz message dropped, the 800-step lockstep run was
+    as slow as with all published). A viewer whose QoS does not match is still told so, on its own side.
+    """
+    from rclpy.event_handler import PublisherEventCallbacks
+
+    return node.create_publisher(_message_class(TOPICS[topic].type_name), topic, qos_profile(topic),
+                                 event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
 
 
 def scene_bytes(scenario: Any, abstraction: Any, prefix: Sequence[str], cycle: Sequence[str], axes: Sequence[int],
