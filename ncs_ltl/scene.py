@@ -341,7 +341,7 @@ class TubeTracker:
         self.Zv = np.asarray(controller.abstraction.Z_vertices, dtype=float)
         self.axes = tuple(axes)
         self._shapes: dict[int, Shape] = {}
-        self._unit: dict[int, tuple[FloatArray, FloatArray]] = {}  # id(H) -> (H, its row norms)
+        self._norms: dict[int, tuple[FloatArray, FloatArray]] = {}  # id(H) -> (H, its row norms)
         self._unit_shape: Shape | None = None
         self._last: int | None = None
 
@@ -363,9 +363,9 @@ class TubeTracker:
     def _margin(self, slot: Any, x: FloatArray) -> float:
         # The row norms per H (the tubes of a plan share a few H arrays; each step is a new slot).
         H = slot.H
-        got = self._unit.get(id(H))
+        got = self._norms.get(id(H))
         if got is None or got[0] is not H:
-            got = self._unit[id(H)] = (H, np.sqrt(np.einsum("ij,ij->i", H, H)))
+            got = self._norms[id(H)] = (H, np.sqrt(np.einsum("ij,ij->i", H, H)))
         return float(((slot.b - H @ x) / got[1]).min())
 
     def shape(self, slot: Any) -> Shape:

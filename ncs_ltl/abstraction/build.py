@@ -206,7 +206,7 @@ def _build(scenario: Scenario, progress: Progress | None, workers: int | None, e
     transitions = {(tr.source, tr.target): tr for tr in results}
     Z = scenario.Z
     # costs.py: sends to cross each one (the workers computed the transitions' on the same offsets)
-    transitions, loops = attach_costs(scenario, transitions, loops, pair_context(scenario).fit, keep=True)
+    transitions, loops = attach_costs(scenario, transitions, loops, keep=True)
     return Abstraction(
         scenario_digest=scenario.digest,
         scenario_raw=scenario.raw,

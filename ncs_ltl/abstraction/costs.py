@@ -61,15 +61,6 @@ __all__ = ["FIT_TOL", "attach_costs", "fewest_sends", "fit_offsets", "region_sil
            "transition_lower_bound"]
 
 
-def min_fit_offset(H: FloatArray, b: FloatArray | None, S: FloatArray) -> float:
-    """``min t`` such that ``H y + S <= b + t`` (``<= t`` when ``b`` is None) for some ``y``: one LP.
-
-    ``t <= 0`` says the set with support ``S`` in the directions ``H`` fits in
-    ``{x : H x <= b}`` when centred at the best point.
-    """
-    return OffsetLP(H).min_offset((np.zeros(H.shape[0]) if b is None else b) - S)
-
-
 def fit_offsets(Hz: FloatArray, S: FloatArray) -> FloatArray:
     """``e_j`` for ``j = 0 .. H`` (see the module docstring): ``c + eps Z`` admits ``W_j`` iff ``eps >= e_j``.
 
@@ -143,8 +134,7 @@ def transition_lower_bound(eps_samples: Sequence[FloatArray], e: FloatArray, hor
     return fewest_sends(fit, horizon, send_at_end=True) - 1
 
 
-def attach_costs(scenario, transitions: dict, loops: dict, e: FloatArray | None = None,
-                 keep: bool = False) -> tuple[dict, dict]:
+def attach_costs(scenario, transitions: dict, loops: dict, keep: bool = False) -> tuple[dict, dict]:
     """The build's transitions and self-loops with ``transmissions_lower_bound`` filled in.
 
     Transitions: :func:`transition_lower_bound` on their tubes (with ``keep``,
@@ -152,13 +142,12 @@ def attach_costs(scenario, transitions: dict, loops: dict, e: FloatArray | None 
     with the same function and offsets); missing ones get None. Self-loops:
     ``1 / region_silence`` of the stay set (the region, or its inner set)
     (sends per step of the stay); missing ones get None. ``H`` is
-    ``scenario.horizon``; ``e`` the scenario's :func:`fit_offsets` when known.
+    ``scenario.horizon``.
     """
     H = int(scenario.horizon)
     Hz = gauge_matrix(scenario.Z)
     A = scenario.model.A
-    if e is None:
-        e = fit_offsets(Hz, disturbance_reach_support(A, scenario.W, Hz, H))
+    e = fit_offsets(Hz, disturbance_reach_support(A, scenario.W, Hz, H))
     out_t = {}
     for key, t in transitions.items():
         if keep and t.exists and t.transmissions_lower_bound is not None:

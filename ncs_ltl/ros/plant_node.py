@@ -513,8 +513,8 @@ class PlantNode(NcsNode):
         self.events = V.RunEvents(axes, self.period_ns, tracker, tag=self.binding.prefix(),
                                   history=r.history if r is not None else None,
                                   transmissions=r.states_sent if r is not None else 0)
-        self.events.warm_up(self.protocol.plant.x if self.protocol is not None else self.scenario.x0,
-                            self.protocol.k if self.protocol is not None else 0)  # first-use costs before k = 0
+        assert self.protocol is not None  # paired: the run's protocol starts before its view
+        self.events.warm_up(self.protocol.plant.x, self.protocol.k)  # first-use costs before k = 0
         self.outside_tube = 0
 
     def _tracker(self, prefix: Sequence[str], cycle: Sequence[str], horizon: int, axes: Sequence[int],

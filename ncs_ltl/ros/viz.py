@@ -786,6 +786,19 @@ def _stamp_fields(data: dict[str, Any]) -> dict[str, tuple[str, Any]]:
     return {"stamp": ("iI", (_S_SEC, _S_NSEC))}
 
 
+def _points_fields(data: dict[str, Any], q: int) -> dict[str, tuple[str, Any]]:
+    """Put ``q`` sentinel points into ``data['points']`` and return their template field."""
+    s = _sentinel_doubles(3 * q)
+    data["points"] = [{"x": s[3 * i], "y": s[3 * i + 1], "z": s[3 * i + 2]} for i in range(q)]
+    return {"points": (f"{3 * q}d", s)}
+
+
+def _text_fields(data: dict[str, Any], size: int) -> dict[str, tuple[str, Any]]:
+    """Put a sentinel text of ``size`` bytes into ``data['text']`` and return its template field."""
+    data["text"] = (_TEXT_SENTINEL * size).decode()
+    return {"text": (f"{size}s", _TEXT_SENTINEL * size)}
+
+
 def _split(t_ns: int) -> tuple[int, int]:
     return divmod(int(t_ns), 1_000_000_000)
 
@@ -899,9 +912,7 @@ class RunEvents:
             s = _sentinel_doubles(3)
             data = transmission_marker(_S_ID, 0, [0.0, 0.0], 0)
             data["pose"]["position"] = {"x": s[0], "y": s[1], "z": s[2]}
-            data["text"] = (_TEXT_SENTINEL * len(text)).decode()
-            fields = {**_stamp_fields(data), "id": ("i", _S_ID), "position": ("3d", s),
-                      "text": (f"{len(text)}s", _TEXT_SENTINEL * len(text))}
+            fields = {**_stamp_fields(data), "id": ("i", _S_ID), "position": ("3d", s), **_text_fields(data, len(text))}
             raw = encode(TYPE_MARKER_ARRAY, {"markers": [data]})[8:] if at4 else encode(TYPE_MARKER, data)[4:]
             return CdrTemplate(TYPE_MARKER, data, fields, raw=raw)
 
@@ -921,11 +932,9 @@ class RunEvents:
         q = P.shape[0]
 
         def make() -> CdrTemplate:
-            s = _sentinel_doubles(3 * q)
             data = trajectory_marker(_S_ID, np.zeros((q, 2)), 0, tag=self.tag)
-            data["points"] = [{"x": s[3 * i], "y": s[3 * i + 1], "z": s[3 * i + 2]} for i in range(q)]
             return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "id": ("i", _S_ID),
-                                                   "points": (f"{3 * q}d", s)})
+                                                   **_points_fields(data, q)})
 
         coords = tuple(v for row in P for v in _xyz(point(row, "trajectory")))
         return self._template(("trajectory", q), make).render(stamp=_split(t_ns), id=int(chunk), points=coords)
@@ -942,12 +951,9 @@ class RunEvents:
         q = len(pts)
 
         def make() -> CdrTemplate:
-            sv = _sentinel_doubles(3 * q)
             data = tube_marker(shape, 0, tag=self.tag)
-            data["points"] = [{"x": sv[3 * i], "y": sv[3 * i + 1], "z": sv[3 * i + 2]} for i in range(q)]
-            data["text"] = (_TEXT_SENTINEL * len(text)).decode()
-            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), "points": (f"{3 * q}d", sv),
-                                                   "text": (f"{len(text)}s", _TEXT_SENTINEL * len(text))})
+            return CdrTemplate(TYPE_MARKER, data, {**_stamp_fields(data), **_points_fields(data, q),
+                                                   **_text_fields(data, len(text))})
 
         coords = tuple(v for d in pts for v in _xyz(d))
         return self._template(("tube", kind, q, len(text)), make).render(stamp=_split(t_ns), points=coords,
