@@ -16,8 +16,9 @@
   ``benchmarks/bench_kill.py``.
 - **Controllers**: the controller is killed ten times and restarted with
   ``resume:=true``: the run stays the offline run bit for bit, and the bag holds
-  every packet the plant accepted from each instance and every packet the last
-  one sent.
+  every packet the plant accepted from each instance (but for the one a killed
+  instance may have published in its last moment, which only the plant got) and
+  every packet the last one sent.
 - **Plants**: the plant is killed ten times; nine times it is restarted with
   ``resume_from:=<the bag being recorded>`` and the run goes on as the offline
   run; after the tenth kill, the controller and the recorder notice the silence,
@@ -164,9 +165,24 @@ def test_controller_killed_10_times_and_restarted_loses_no_packet(graph, tmp_pat
     done = run.info("plant", "done")["counters"]
     kills = sum(1 for n in graph.procs if n.startswith("c")) - 1
     assert kills == 10 and len(run.controller_instances) == 11 and done["timeouts"] >= 10
-    for inst, accepted in done["accepted_from"].items():                     # every packet the plant applied
-        assert sum(1 for p in run.packets if p.binding.controller == inst) >= accepted, inst
     final = run.controller_info()
+    # Every packet the plant applied is in the bag, except at most one per kill: the last one a killed
+    # controller published. DDS hands a sample to its matched readers one after another, so a kill -9 between
+    # the plant's copy and the recorder's leaves it with the plant alone (seen once in the full suite: "28
+    # recorded, the plant accepted 29"). Such a packet's step is the last the killed instance answered.
+    order = list(run.controller_instances)
+    by_step = run.packets_by_step()
+    steps = run.comm_steps.tolist()
+    missing = [i for i, k in enumerate(steps) if k not in by_step]
+    assert len(missing) <= kills, missing
+    for i in missing:
+        before = next((by_step[k] for k in reversed(steps[:i]) if k in by_step), None)
+        after = next((by_step[k] for k in steps[i + 1:] if k in by_step), None)
+        assert before is None or after is None or order.index(after.binding.controller) > order.index(before.binding.controller), \
+            f"step {steps[i]}: its packet is missing from the bag, and no controller was killed there"
+    for inst, accepted in done["accepted_from"].items():
+        recorded = sum(1 for p in run.packets if p.binding.controller == inst)
+        assert recorded >= accepted - (0 if inst == final["instance"] else 1), (inst, recorded, accepted)
     assert final["instance"] == run.controller_instances[-1]
     assert sum(1 for p in run.packets if p.binding.controller == final["instance"]) == \
         final["counters"]["packets_sent"]                                    # every packet the last one sent

@@ -39,20 +39,20 @@ class LP:
         h = highspy._Highs()  # the bare core class: the wrapper's constructor prints a banner
         for key, val in _OPTIONS + (("presolve", "on" if presolve else "off"),):
             h.setOptionValue(key, val)
-        lp = highspy.HighsLp()
-        lp.num_col_, lp.num_row_ = A.shape[1], A.shape[0]
-        lp.col_cost_ = np.zeros(self.n) if cost is None else np.asarray(cost, dtype=float)
-        lp.col_lower_ = np.asarray(col_lo, dtype=float)
-        lp.col_upper_ = np.asarray(col_hi, dtype=float)
-        lp.row_lower_ = np.asarray(row_lo, dtype=float)
-        lp.row_upper_ = np.asarray(row_hi, dtype=float)
-        lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-        lp.a_matrix_.start_ = A.indptr.astype(np.int32)
-        lp.a_matrix_.index_ = A.indices.astype(np.int32)
-        lp.a_matrix_.value_ = A.data.astype(float)
-        h.passModel(lp)
+        # The array form of passModel: filling a HighsLp's fields from numpy copied them element by element
+        # (3.5 ms for a shaping LP of 1,450 rows against 0.17 ms, measured on the example). The integrality
+        # vector is required by this overload; all zeros (kContinuous) is a plain LP.
+        h.passModel(self.n, A.shape[0], A.nnz, int(highspy.MatrixFormat.kColwise), int(highspy.ObjSense.kMinimize),
+                    0.0, np.zeros(self.n) if cost is None else np.asarray(cost, dtype=float),
+                    np.asarray(col_lo, dtype=float), np.asarray(col_hi, dtype=float),
+                    np.asarray(row_lo, dtype=float), np.asarray(row_hi, dtype=float),
+                    A.indptr.astype(np.int32), A.indices.astype(np.int32), A.data.astype(float),
+                    np.zeros(self.n, dtype=np.int32))
         self._h = h
         self._all = np.arange(self.n, dtype=np.int32)
+        # The bounds as last passed: getLp() would copy the whole model (matrix included) on every re-solve.
+        self._row_lo = np.asarray(row_lo, dtype=float).copy()
+        self._col = (np.asarray(col_lo, dtype=float).copy(), np.asarray(col_hi, dtype=float).copy())
 
     def solve(self, cost: FloatArray | None = None, col_lo: FloatArray | None = None,
               col_hi: FloatArray | None = None, row_hi: FloatArray | None = None) -> tuple[str, FloatArray | None]:
@@ -62,15 +62,14 @@ class LP:
         """
         h = self._h
         if row_hi is not None:
-            rows = h.getNumRow()
-            h.changeRowsBounds(rows, np.arange(rows, dtype=np.int32), np.asarray(h.getLp().row_lower_, dtype=float),
-                               np.asarray(row_hi, dtype=float))
+            rows = self._row_lo.size
+            h.changeRowsBounds(rows, np.arange(rows, dtype=np.int32), self._row_lo, np.asarray(row_hi, dtype=float))
         if cost is not None:
             h.changeColsCost(self.n, self._all, np.asarray(cost, dtype=float))
         if col_lo is not None or col_hi is not None:
-            info = h.getLp()
-            lo = np.asarray(info.col_lower_ if col_lo is None else col_lo, dtype=float)
-            hi = np.asarray(info.col_upper_ if col_hi is None else col_hi, dtype=float)
+            lo = self._col[0] if col_lo is None else np.asarray(col_lo, dtype=float).copy()
+            hi = self._col[1] if col_hi is None else np.asarray(col_hi, dtype=float).copy()
+            self._col = (lo, hi)
             h.changeColsBounds(self.n, self._all, lo, hi)
         h.run()
         status = h.getModelStatus()

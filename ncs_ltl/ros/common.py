@@ -29,6 +29,7 @@ bag is incomplete, 2 an error of input or start-up, 3 the plant gave up after
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -336,9 +337,29 @@ def logging_to_stdout() -> None:
     os.environ.setdefault("RCUTILS_LOGGING_BUFFERED_STREAM", "1")
 
 
+class _Interrupts:
+    """Python's SIGINT handler in a node: KeyboardInterrupt while the node is made, nothing once it spins.
+
+    rclpy's own handler (installed by ``rclpy.init``) shuts the context down, which ends the spin, and then
+    calls the handler that was there before it, Python's. Python's default raises KeyboardInterrupt at
+    whatever bytecode runs next; seen in the Ctrl-C test: inside rclpy's ``Task.__del__``, where it is
+    printed as an ignored exception with its traceback. Once the node spins, the shutdown is rclpy's.
+    """
+
+    def __init__(self) -> None:
+        self.spinning = False
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        if not self.spinning:
+            raise KeyboardInterrupt
+
+
 def _run_child(make: Callable[[list[str]], NcsNode], argv: list[str], prog: str,
                declare_status: Callable[[int], None]) -> int:
     logging_to_stdout()
+    interrupts = _Interrupts()
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:  # not when the caller chose otherwise
+        signal.signal(signal.SIGINT, interrupts)
     try:
         rclpy.init(args=argv)
     except Exception as exc:  # noqa: BLE001 - rcl's RCLError: whatever the command-line check did not catch
@@ -349,6 +370,7 @@ def _run_child(make: Callable[[list[str]], NcsNode], argv: list[str], prog: str,
     status = EXIT_INPUT
     try:
         node = make(argv)
+        interrupts.spinning = True  # from here until the process ends (teardown included)
         rclpy.spin_until_future_complete(node, node.done)
         status = int(node.done.result()) if node.done.done() else 0
     except NcsLtlError as exc:
