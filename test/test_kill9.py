@@ -178,7 +178,8 @@ def test_controller_killed_10_times_and_restarted_loses_no_packet(graph, tmp_pat
     for i in missing:
         before = next((by_step[k] for k in reversed(steps[:i]) if k in by_step), None)
         after = next((by_step[k] for k in steps[i + 1:] if k in by_step), None)
-        assert before is None or after is None or order.index(after.binding.controller) > order.index(before.binding.controller), \
+        assert before is None or after is None or \
+            order.index(after.binding.controller) > order.index(before.binding.controller), \
             f"step {steps[i]}: its packet is missing from the bag, and no controller was killed there"
     for inst, accepted in done["accepted_from"].items():
         recorded = sum(1 for p in run.packets if p.binding.controller == inst)
