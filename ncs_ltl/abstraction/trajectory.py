@@ -276,13 +276,18 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
 
     bo_tol = bo + tol
 
-    def valid_point(x: FloatArray) -> bool:
-        if (Ho @ x > bo_tol).any():
-            return False
+    def point_rows(x: FloatArray) -> tuple[bool, FloatArray | None]:
+        """Whether ``x`` is valid, and its rows ``H x - b`` (None without blocking sets)."""
         if starts.size == 0:
-            return True
+            return not (Ho @ x > bo_tol).any(), None
+        v = H @ x - b
+        if (Ho @ x > bo_tol).any():
+            return False, v
         # Inside a grown blocking set when every row of that set is strictly negative.
-        return bool((np.maximum.reduceat(H @ x - b, starts) >= -tol).all())
+        return bool((np.maximum.reduceat(v, starts) >= -tol).all()), v
+
+    def valid_point(x: FloatArray) -> bool:
+        return point_rows(x)[0]
 
     if not (valid_point(job.start) and valid_point(job.goal)):
         return None, float(c), 0
@@ -296,17 +301,35 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
         space.setBounds(bounds)
         si = ob.SpaceInformation(space)
 
-        def point(state) -> FloatArray:
-            return np.array([state[i] for i in range(n)])
+        # Every state and motion RRT* and the simplifier check is a Python call (measured on the 16-region
+        # map: nearly all of a plan's time), and RRT* asks about the same tree states again and again. So a
+        # state's answer and its rows H x - b are remembered per exact coordinates; and a motion whose two
+        # ends lie beyond one facet of every blocking set (both rows of that facet positive) misses them
+        # all, which is what segment_clear would find (each such row's interval is empty), without it.
+        points: dict[tuple, tuple[bool, FloatArray | None]] = {}
+
+        def rows_at(key: tuple) -> tuple[bool, FloatArray | None]:
+            got = points.get(key)
+            if got is None:
+                got = points[key] = point_rows(np.array(key))
+            return got
 
         class Motion(ob.MotionValidator):
             # Exact segment test instead of OMPL's sampling along the segment: one numpy
             # call per motion, and no corner of an inflated obstacle is ever cut.
             def checkMotion(self, s1, s2) -> bool:
-                x1, x2 = point(s1), point(s2)
-                return valid_point(x2) and segment_clear(x1, x2, H, b, starts)
+                k1, k2 = tuple(s1[i] for i in range(n)), tuple(s2[i] for i in range(n))
+                ok2, v2 = rows_at(k2)
+                if not ok2:
+                    return False
+                if v2 is None:
+                    return True
+                v1 = rows_at(k1)[1]
+                if np.logical_or.reduceat((v1 > tol) & (v2 > tol), starts).all():
+                    return True
+                return segment_clear(np.array(k1), np.array(k2), H, b, starts)
 
-        si.setStateValidityChecker(lambda state: valid_point(point(state)))
+        si.setStateValidityChecker(lambda state: rows_at(tuple(state[i] for i in range(n)))[0])
         motion = Motion(si)
         si.setMotionValidator(motion)
         si.setup()
@@ -339,7 +362,7 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
             continue
         path = pdef.getSolutionPath()
         og.PathSimplifier(si).simplifyMax(path)
-        W = np.array([point(path.getState(k)) for k in range(path.getStateCount())])
+        W = np.array([[path.getState(k)[i] for i in range(n)] for k in range(path.getStateCount())])
         W[0], W[-1] = job.start, job.goal
         return W.tolist(), float(c), int(total_iterations)
     return None, float(c), int(total_iterations)
