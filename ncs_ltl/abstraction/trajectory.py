@@ -451,6 +451,31 @@ def grid_route(job: RouteJob, level: int, grid: "ClearanceGrid", keep: Sequence[
     return np.array(out)
 
 
+def polyline_clear(P: FloatArray, H: FloatArray, bvec: FloatArray, starts: FloatArray, Ho: FloatArray,
+                   bo: FloatArray, tol: float = 1e-9) -> bool:
+    """Whether every segment ``[P_k, P_{k+1}]`` passes :func:`_segment_ok`: all segments in one pass.
+
+    :func:`segment_clear`'s clipping with the segments as columns (a route of a few hundred points cost a
+    few hundred calls of a dozen numpy operations each, measured on the 16-region map).
+    """
+    P = np.asarray(P, dtype=float)
+    if np.any(P @ Ho.T > bo[None, :] + tol):  # the shrunk outer polytope is convex: its points suffice
+        return False
+    if starts.size == 0 or P.shape[0] < 2:
+        return True
+    a, d = P[:-1], np.diff(P, axis=0)
+    num = bvec[:, None] - H @ a.T  # (rows, segments)
+    den = H @ d.T
+    neg, pos = den < -1e-15, den > 1e-15
+    t = np.divide(num, den, out=np.zeros_like(num), where=neg | pos)
+    lo = np.where(neg, t, -np.inf)
+    lo[~(neg | pos) & (num <= tol)] = np.inf  # parallel row with a outside
+    hi = np.where(pos, t, np.inf)
+    t_lo = np.maximum.reduceat(lo, starts, axis=0)
+    t_hi = np.minimum.reduceat(hi, starts, axis=0)
+    return bool((np.minimum(t_hi, 1.0) - np.maximum(t_lo, 0.0) <= tol).all())
+
+
 def straight_clear(job: RouteJob, level: int) -> bool:
     """Whether the straight segment from start to goal keeps the clearance of ``level`` (exact test)."""
     return _segment_ok(job.start, job.goal, *job.sets[level])
@@ -1094,6 +1119,6 @@ def centre_route(route: FloatArray, free: FreeSpace, enough: float, sets) -> Flo
             break
         P = P.copy()
         P[inner] += res.x[:ny].reshape(M, n)
-    if not all(_segment_ok(a, b, *sets) for a, b in zip(P[:-1], P[1:])):
+    if not polyline_clear(P, *sets):
         return R
     return P
