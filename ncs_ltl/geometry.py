@@ -302,11 +302,22 @@ def _sum_normals(Z: "Polytope", P: "Polytope") -> tuple[FloatArray, FloatArray, 
     return hit[2], hit[3], hit[4]
 
 
+# (id(Z), id(P)) -> (Z, P, h_Z(-H_P), h_P(-Hz)); the sets are kept so that ids stay theirs. The clearance of
+# every nominal and route asks about the same few pairs thousands of times (the 16-region map: 22,000 calls).
+_AXIS_SUPPORTS: dict[tuple[int, int], tuple] = {}
+
+
 def _separating_axis_distance(X: FloatArray, Z: Polytope, Hz: FloatArray, P: Polytope) -> FloatArray:
+    key = (id(Z), id(P))
+    hit = _AXIS_SUPPORTS.get(key)
+    if hit is None:  # Hz is gauge_matrix(Z), its one caller's
+        if len(_AXIS_SUPPORTS) > 4096:
+            _AXIS_SUPPORTS.clear()
+        hit = _AXIS_SUPPORTS[key] = (Z, P, Z.support(-P.H), P.support(-Hz))
     # Facets of P: x + eps Z reaches {H_i y <= b_i} iff H_i x - eps h_Z(-H_i) <= b_i.
-    from_p = (X @ P.H.T - P.b[None, :]) / Z.support(-P.H)[None, :]
+    from_p = (X @ P.H.T - P.b[None, :]) / hit[2][None, :]
     # Facets of Z: P reaches {Hz_k (y - x) <= eps} iff min_{y in P} Hz_k y - Hz_k x <= eps.
-    from_z = -(X @ Hz.T) - P.support(-Hz)[None, :]
+    from_z = -(X @ Hz.T) - hit[3][None, :]
     need = np.maximum(from_p.max(axis=1), from_z.max(axis=1))
     return np.maximum(need, 0.0)
 
