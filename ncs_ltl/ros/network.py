@@ -91,11 +91,6 @@ def _ros_value(value: Any) -> str:
     return str(value)
 
 
-#: Participant ids (first, last) for processes a graph starts after a kill: above the ids a fresh graph's
-#: processes take (0, 1, 2, ...) and below 120, the most a domain's port numbers allow.
-FRESH_PARTICIPANT_IDS = (60, 119)
-
-
 class NodeGraph:
     """Node processes on one ROS domain; :meth:`close` (or leaving the ``with`` block) leaves none running.
 
@@ -122,8 +117,6 @@ class NodeGraph:
                     "PYTHONUNBUFFERED": "1"}
         self.procs: dict[str, subprocess.Popen] = {}
         self.kinds: dict[str, str] = {}
-        self._killed = False
-        self._next_participant = FRESH_PARTICIPANT_IDS[0]
 
     def __enter__(self) -> "NodeGraph":
         return self
@@ -133,32 +126,6 @@ class NodeGraph:
 
     def log_path(self, name: str) -> Path:
         return self.logdir / f"{name}.log"
-
-    def _env_for(self, name: str) -> dict[str, str]:
-        """The environment of a new process: after a kill in this graph, with a DDS participant id of its own.
-
-        A participant started after a kill -9 takes the lowest free participant id, the dead one's, and with
-        it the dead one's shared-memory port, which the survivors still have mapped. Seen here: a plant
-        restarted that way heard nobody for 60 s ("2 state subscribers (has 0)"; Fast DDS reports the same,
-        eProsima/Fast-DDS#5053, #5469). So every process started after a kill gets an id no process of the
-        graph had, from :data:`FRESH_PARTICIPANT_IDS`, through a Fast DDS profile of that one setting (not
-        when the environment names a profile of its own). The survivors keep the low ids that localhost
-        discovery reaches, and the newcomer reaches them.
-        """
-        if not self._killed or "FASTRTPS_DEFAULT_PROFILES_FILE" in self.env or \
-                self._next_participant > FRESH_PARTICIPANT_IDS[1]:
-            return self.env
-        pid = self._next_participant
-        self._next_participant += 1
-        profile = self.logdir / f".fastdds-participant-{pid}.xml"
-        profile.write_text(
-            '<?xml version="1.0" encoding="UTF-8" ?>\n'
-            '<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">\n'
-            '  <participant profile_name="ncs_ltl_fresh_id" is_default_profile="true">\n'
-            f'    <rtps><participantID>{pid}</participantID></rtps>\n'
-            '  </participant>\n'
-            '</profiles>\n')
-        return {**self.env, "FASTRTPS_DEFAULT_PROFILES_FILE": str(profile)}
 
     def start(self, name: str, kind: str, *args: str, namespace: str = "", remap: Mapping[str, str] | None = None,
               **params: Any) -> subprocess.Popen:
@@ -186,8 +153,8 @@ class NodeGraph:
             cmd += ["-p", f"{key}:={_ros_value(value)}"]
         with open(self.log_path(name), "a" if old is not None else "w") as log:
             try:
-                proc = subprocess.Popen(cmd, env=self._env_for(name), cwd=self.logdir, stdout=log,
-                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                proc = subprocess.Popen(cmd, env=self.env, cwd=self.logdir, stdout=log, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL)
             except OSError as exc:
                 raise NetworkError(f"cannot start {name}: {exc.strerror}") from None
         self.procs[name], self.kinds[name] = proc, kind
@@ -199,9 +166,8 @@ class NodeGraph:
             raise NetworkError(f"node kind {kind!r}: not one of {', '.join(NODES)}")
         with open(self.log_path(name), "w") as log:
             try:
-                proc = subprocess.Popen([sys.executable, "-m", NODES[kind], *map(str, ros_args)],
-                                        env=self._env_for(name), cwd=self.logdir, stdout=log,
-                                        stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+                proc = subprocess.Popen([sys.executable, "-m", NODES[kind], *map(str, ros_args)], env=self.env,
+                                        cwd=self.logdir, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
             except OSError as exc:
                 raise NetworkError(f"cannot start {name}: {exc.strerror}") from None
         self.procs[name], self.kinds[name] = proc, kind
@@ -240,7 +206,6 @@ class NodeGraph:
         proc = self.procs[name]
         if proc.poll() is None:
             proc.send_signal(sig)
-        self._killed = True
         return int(proc.wait(timeout=30))
 
     def close(self, grace: float = 10.0) -> dict[str, int]:
