@@ -81,7 +81,8 @@ def live_children() -> list[int]:
 
 #: The longest test files (about 50 to 120 s each here), started first: with the files spread over workers
 #: (scripts/test.sh: pytest-xdist, --dist loadfile) a long file picked last would run alone at the end.
-SLOW_FIRST = ("test_kill9.py", "test_dependencies.py", "test_hostile.py", "test_demo.py", "test_switch_network.py",
+#: (test_kill9.py is marked ``alone``: scripts/test.sh runs it after the others.)
+SLOW_FIRST = ("test_dependencies.py", "test_hostile.py", "test_demo.py", "test_switch_network.py",
               "test_hostile_network.py", "test_integration.py", "test_campaign.py")
 
 

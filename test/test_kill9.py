@@ -35,6 +35,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("rclpy")
+pytestmark = pytest.mark.alone  # scripts/test.sh runs these after the others, with nothing beside them
 
 from ncs_ltl.planning import plan  # noqa: E402
 from ncs_ltl.ros.bag import load_run, read_bag  # noqa: E402
@@ -43,10 +44,11 @@ from ncs_ltl.simulation import PAPER_FORMULAS, simulate  # noqa: E402
 
 #: The recorder's commit period, and the test's allowance for a starved process (seconds), on top of the commit
 #: period and the delivery delay measured in the killed recorder's own bag. Eleven recorders on two loaded cores can
-#: go a second without being scheduled (0.92 s seen under the full suite beside other jobs), so the test proves
+#: go a second without being scheduled (0.92 s seen under the full suite beside other jobs; 2.21 s once, with 2.19 s
+#: allowed, in a fresh-clone CI run), so the test proves
 #: periodic commits (a recorder that commits only at close loses seconds), and the loss window itself is measured,
 #: one recorder at a time, by ``benchmarks/bench_kill.py`` (a timing figure belongs in a benchmark).
-FLUSH_PERIOD, BOUND_S = 0.1, 2.0
+FLUSH_PERIOD, BOUND_S = 0.1, 3.0
 #: The run's volatile topics (the announcements are transient-local: received late by design).
 LIVE = ("/ncs/state", "/ncs/packet", "/ncs/ground_truth")
 
@@ -76,7 +78,7 @@ def test_recorders_killed_at_10_random_moments_leave_bags_a_plain_reader_reads(g
     from mcap.reader import make_reader
 
     rng = np.random.default_rng(91)
-    steps = 400
+    steps = 800  # 0.015 s a step (time_scale 0.3 of 0.05 s): 12 s, past the last kill
     graph.start("survivor", "recorder", bag=tmp_path / "survivor", use_sim_time=True)
     for i in range(10):  # wall-clock log times: a bag's log times are its reception times
         graph.start(f"rec{i}", "recorder", bag=tmp_path / f"rec{i}", flush_period=FLUSH_PERIOD)
@@ -87,7 +89,7 @@ def test_recorders_killed_at_10_random_moments_leave_bags_a_plain_reader_reads(g
                 time_scale=0.3, late_packet="wait")
     _wait(lambda: "starting at k" in graph.log("plant"), 120, "the run started")
     t0 = time.time()
-    moments = sorted(rng.uniform(0.3, 4.5, size=10))
+    moments = sorted(rng.uniform(0.3, 9.0, size=10))  # most after BOUND_S, where a close-only commit would fail
     kills = {}
     for i, dt in enumerate(moments):
         time.sleep(max(0.0, t0 + dt - time.time()))
