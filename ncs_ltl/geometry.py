@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -281,43 +282,47 @@ def distance_to_blocking(x: ArrayLike, Z: Polytope, P: Polytope, exact: bool = T
     return np.maximum(((X @ F.T - hP[None, :]) / hZ[None, :]).max(axis=1), 0.0)
 
 
-# (id(Z), id(P)) -> (Z, P, normals, h_P, h_Z(-normals)); the sets are kept so that ids stay theirs.
+# (id(Z), id(P)) -> (Z, P, (normals, h_P, h_Z(-normals))), see _per_pair.
 _SUM_NORMALS: dict[tuple[int, int], tuple] = {}
 
 
 def _sum_normals(Z: "Polytope", P: "Polytope") -> tuple[FloatArray, FloatArray, FloatArray]:
     """Facet normals ``f`` of ``P (+) (-Z)`` with ``h_P(f)`` and ``h_Z(-f)`` (cached per pair of sets)."""
-    key = (id(Z), id(P))
-    hit = _SUM_NORMALS.get(key)
-    if hit is None:
+    def make() -> tuple:
         V = (P.vertices[:, None, :] - Z.vertices[None, :, :]).reshape(-1, P.dim)
         try:
             hull = ConvexHull(V)
         except QhullError as exc:
             raise GeometryError("gauge distance: the Minkowski sum of a set and Z is degenerate") from exc
         F = _unique_rows(np.round(hull.equations[:, :-1], 12), 1e-9)
-        if len(_SUM_NORMALS) > 4096:
-            _SUM_NORMALS.clear()
-        hit = _SUM_NORMALS[key] = (Z, P, F, P.support(F), Z.support(-F))
-    return hit[2], hit[3], hit[4]
+        return F, P.support(F), Z.support(-F)
+
+    return _per_pair(_SUM_NORMALS, Z, P, make)
 
 
-# (id(Z), id(P)) -> (Z, P, h_Z(-H_P), h_P(-Hz)); the sets are kept so that ids stay theirs. The clearance of
+def _per_pair(cache: dict, Z: "Polytope", P: "Polytope", make: Callable[[], tuple]) -> tuple:
+    """``make()`` for the pair of sets ``(Z, P)``, computed once: keyed by ids, the sets kept so ids stay theirs."""
+    key = (id(Z), id(P))
+    hit = cache.get(key)
+    if hit is None:
+        if len(cache) > 4096:
+            cache.clear()
+        hit = cache[key] = (Z, P, make())
+    return hit[2]
+
+
+# (id(Z), id(P)) -> (Z, P, (h_Z(-H_P), h_P(-Hz))), see _per_pair. The clearance of
 # every nominal and route asks about the same few pairs thousands of times (the 16-region map: 22,000 calls).
 _AXIS_SUPPORTS: dict[tuple[int, int], tuple] = {}
 
 
 def _separating_axis_distance(X: FloatArray, Z: Polytope, Hz: FloatArray, P: Polytope) -> FloatArray:
-    key = (id(Z), id(P))
-    hit = _AXIS_SUPPORTS.get(key)
-    if hit is None:  # Hz is gauge_matrix(Z), its one caller's
-        if len(_AXIS_SUPPORTS) > 4096:
-            _AXIS_SUPPORTS.clear()
-        hit = _AXIS_SUPPORTS[key] = (Z, P, Z.support(-P.H), P.support(-Hz))
+    # Hz is gauge_matrix(Z) (its one caller's), so the pair of sets decides both support vectors.
+    hZ, hP = _per_pair(_AXIS_SUPPORTS, Z, P, lambda: (Z.support(-P.H), P.support(-Hz)))
     # Facets of P: x + eps Z reaches {H_i y <= b_i} iff H_i x - eps h_Z(-H_i) <= b_i.
-    from_p = (X @ P.H.T - P.b[None, :]) / hit[2][None, :]
+    from_p = (X @ P.H.T - P.b[None, :]) / hZ[None, :]
     # Facets of Z: P reaches {Hz_k (y - x) <= eps} iff min_{y in P} Hz_k y - Hz_k x <= eps.
-    from_z = -(X @ Hz.T) - hit[3][None, :]
+    from_z = -(X @ Hz.T) - hP[None, :]
     need = np.maximum(from_p.max(axis=1), from_z.max(axis=1))
     return np.maximum(need, 0.0)
 

@@ -243,15 +243,21 @@ def segment_clear(a: FloatArray, b: FloatArray, H: FloatArray, bvec: FloatArray,
     if starts.size == 0:
         return True
     # Called for every motion OMPL checks: few numpy calls (no errstate, method forms), same arithmetic.
-    num = bvec - H @ a
-    den = H @ (b - a)
+    return _clipped_clear(bvec - H @ a, H @ (b - a), starts, tol)
+
+
+def _clipped_clear(num: FloatArray, den: FloatArray, starts: FloatArray, tol: float) -> bool:
+    """The clipping test of :func:`segment_clear` on ``num = b - H a``, ``den = H (b - a)``.
+
+    One segment (vectors over the rows) or several (columns, one per segment): every interval empty.
+    """
     neg, pos = den < -1e-15, den > 1e-15
     t = np.divide(num, den, out=np.zeros_like(num), where=neg | pos)
     lo = np.where(neg, t, -np.inf)
     lo[~(neg | pos) & (num <= tol)] = np.inf  # parallel row with a outside
     hi = np.where(pos, t, np.inf)
-    t_lo = np.maximum.reduceat(lo, starts)
-    t_hi = np.minimum.reduceat(hi, starts)
+    t_lo = np.maximum.reduceat(lo, starts, axis=0)
+    t_hi = np.minimum.reduceat(hi, starts, axis=0)
     return bool((np.minimum(t_hi, 1.0) - np.maximum(t_lo, 0.0) <= tol).all())
 
 
@@ -464,16 +470,7 @@ def polyline_clear(P: FloatArray, H: FloatArray, bvec: FloatArray, starts: Float
     if starts.size == 0 or P.shape[0] < 2:
         return True
     a, d = P[:-1], np.diff(P, axis=0)
-    num = bvec[:, None] - H @ a.T  # (rows, segments)
-    den = H @ d.T
-    neg, pos = den < -1e-15, den > 1e-15
-    t = np.divide(num, den, out=np.zeros_like(num), where=neg | pos)
-    lo = np.where(neg, t, -np.inf)
-    lo[~(neg | pos) & (num <= tol)] = np.inf  # parallel row with a outside
-    hi = np.where(pos, t, np.inf)
-    t_lo = np.maximum.reduceat(lo, starts, axis=0)
-    t_hi = np.minimum.reduceat(hi, starts, axis=0)
-    return bool((np.minimum(t_hi, 1.0) - np.maximum(t_lo, 0.0) <= tol).all())
+    return _clipped_clear(bvec[:, None] - H @ a.T, H @ d.T, starts, tol)  # (rows, segments)
 
 
 def straight_clear(job: RouteJob, level: int) -> bool:
