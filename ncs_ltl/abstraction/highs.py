@@ -29,15 +29,25 @@ class LP:
     """``min c'x`` s.t. ``row_lo <= A x <= row_hi``, ``col_lo <= x <= col_hi`` on HiGHS's dual simplex.
 
     ``presolve`` is off by default: it finds little to remove in the tube LPs
-    and cost about a third of their solve time.
+    and cost about a third of their solve time. ``devex`` prices the dual
+    simplex by Devex weights instead of HiGHS's choice (dual steepest edge).
+    On the tube LPs and the shaping LPs of
+    :func:`~ncs_ltl.abstraction.tubes.shape_nominal` it takes up to 10 % more
+    iterations, each cheaper: 15 to 20 % less time, measured on the example's
+    LPs in alternating runs. Every transition of the five shipped scenarios kept
+    its length and its sends.
     """
 
     def __init__(self, A: sparse.spmatrix, row_lo: FloatArray, row_hi: FloatArray, col_lo: FloatArray,
-                 col_hi: FloatArray, cost: FloatArray | None = None, presolve: bool = False) -> None:
+                 col_hi: FloatArray, cost: FloatArray | None = None, presolve: bool = False,
+                 devex: bool = False) -> None:
         A = sparse.csc_matrix(A)
         self.n = A.shape[1]
         h = highspy._Highs()  # the bare core class: the wrapper's constructor prints a banner
-        for key, val in _OPTIONS + (("presolve", "on" if presolve else "off"),):
+        extra = (("presolve", "on" if presolve else "off"),)
+        if devex:
+            extra += (("simplex_dual_edge_weight_strategy", 1),)
+        for key, val in _OPTIONS + extra:
             h.setOptionValue(key, val)
         # The array form of passModel: filling a HighsLp's fields from numpy copied them element by element
         # (3.5 ms for a shaping LP of 1,450 rows against 0.17 ms, measured on the example). The integrality

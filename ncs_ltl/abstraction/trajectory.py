@@ -1040,7 +1040,7 @@ def centre_route(route: FloatArray, free: FreeSpace, enough: float, sets) -> Flo
     steps). Every segment of the result is then checked exactly at the route's clearance level
     (``sets``, :meth:`FreeSpace.inflated`); if one fails, the route is returned unchanged.
     """
-    from scipy.optimize import linprog
+    from .highs import LP
 
     R = np.asarray(route, dtype=float)
     Hz = gauge_matrix(free.Z)
@@ -1110,12 +1110,17 @@ def centre_route(route: FloatArray, free: FreeSpace, enough: float, sets) -> Flo
         A = sparse.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(r, nvar))
         c = np.concatenate([np.zeros(ny), -np.ones(nt), np.full(nb, CENTRE_BEND)])
         t_lo = np.minimum(np.maximum(clear, 0.0), enough)
-        bounds = ([(-CENTRE_STEP, CENTRE_STEP)] * ny + [(lo_, enough) for lo_ in t_lo] + [(0, None)] * nb)
-        res = linprog(c, A_ub=A, b_ub=np.concatenate(rhs), bounds=bounds, method="highs")
-        if res.status != 0:
+        col_lo = np.concatenate([np.full(ny, -CENTRE_STEP), t_lo, np.zeros(nb)])
+        col_hi = np.concatenate([np.full(ny, CENTRE_STEP), np.full(nt, enough), np.full(nb, np.inf)])
+        b_ub = np.concatenate(rhs)
+        # highs.LP rather than scipy's linprog: HiGHS without linprog's checks and copies of the model (about
+        # half of these LPs' time on the 16-region map). Measured: the same routes on four shipped scenarios;
+        # on the 16-region map four of them moved by at most 0.036, every transition with the same sends.
+        _, x = LP(A, np.full(b_ub.size, -np.inf), b_ub, col_lo, col_hi, c, presolve=True).solve()
+        if x is None:
             break
         P = P.copy()
-        P[inner] += res.x[:ny].reshape(M, n)
+        P[inner] += x[:ny].reshape(M, n)
     if not polyline_clear(P, *sets):
         return R
     return P

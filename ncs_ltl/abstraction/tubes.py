@@ -192,7 +192,7 @@ class _Assembled:
         if np.any(hi < lo):
             return _infeasible(L, self.p, self.m)
         if self._lp is None:
-            self._lp = LP(self.A_ub, np.full(self.b_ub.size, -np.inf), self.b_ub, lo, hi, c)
+            self._lp = LP(self.A_ub, np.full(self.b_ub.size, -np.inf), self.b_ub, lo, hi, c, devex=True)
             status, x = self._lp.solve()
         else:
             status, x = self._lp.solve(c, lo, hi)
@@ -508,7 +508,7 @@ def shape_nominal(tp: TubeProblem, Z: Polytope, input_bound: Polytope, blocking:
     cost[oc:] = np.tile(slopes, L)
     col_lo[oc:] = 0.0
     col_hi[oc:] = np.tile(widths, L)
-    _, z = LP(Am, np.concatenate(lo), np.concatenate(hi), col_lo, col_hi, cost).solve()
+    _, z = LP(Am, np.concatenate(lo), np.concatenate(hi), col_lo, col_hi, cost, devex=True).solve()
     if z is None:
         return None
     uhat = z[ou: ou + nu].reshape(L, m)
