@@ -7,7 +7,9 @@ Prints, side by side in one run:
 1. the whole abstraction of ``config/paper_example.yaml`` after imports
    (``build_abstraction``, default workers: every core), best and median of
    ``--repeat`` runs (target: no slower than 0.47 s, the best of 5 before the
-   parallel engine, on a quiet machine);
+   parallel engine, on a quiet machine), and beside it the same example built
+   as then (one fixed speed, no shaped nominal, no centred routes), with the
+   sends that the default's extra work saves;
 2. the other scenarios (``config/double_integrator_4d.yaml``, ``config/grid16.yaml``,
    ``config/open_example.yaml``, ``test/data/scenario_3d.yaml``): build time, pairs
    and stays found, and for the 16-region map the clear-and-holdable pairs found
@@ -77,6 +79,36 @@ def _timed_build(scenario, workers=None, engine="process"):
     t0 = time.perf_counter()
     ab = build_abstraction(scenario, workers=workers, engine=engine)
     return time.perf_counter() - t0, ab
+
+
+def same_job_table(scenario, default_ab, repeat: int) -> None:
+    """Section 1, continued: the example built as at the time of the 0.47 s target, beside the default.
+
+    That build had no automatic pace and no shaped nominal (issue 8 added both) and no centred routes: one
+    fixed speed, the automatic base speed (``auto_speed``, 0.755 units per second on the example). The
+    default spends the difference on fewer sends; the sum of the transitions' lower bounds on sends
+    (``transmissions_lower_bound``) shows how many.
+    """
+    from ncs_ltl.abstraction.trajectory import auto_speed
+    from ncs_ltl.config import scenario_from_dict
+
+    v = auto_speed(scenario.model, scenario.U, scenario.abstraction.speed_fraction) / scenario.model.period
+    raw = dict(scenario.raw)
+    raw["abstraction"] = {**raw.get("abstraction", {}), "nominal_speed": float(v), "shape_nominal": False,
+                          "centre_routes": False}
+    fixed = scenario_from_dict(raw)
+    build_abstraction(fixed)  # warm-up
+    runs = []
+    for _ in range(repeat):
+        dt, ab = _timed_build(fixed)
+        runs.append(dt)
+
+    def sends(a) -> int:
+        return sum(t.transmissions_lower_bound or 0 for t in a.transitions.values() if t.exists)
+
+    print(f"the same example as built for the 0.47 s target (nominal_speed {v:.3f}, shape_nominal and "
+          f"centre_routes off): best {min(runs):.3f} s, median {statistics.median(runs):.3f} s; sends over all "
+          f"transitions (lower bounds): {sends(ab)} there, {sends(default_ab)} by default")
 
 
 def scenarios_table(quick: bool) -> None:
@@ -173,6 +205,7 @@ def main() -> int:
           f"median {statistics.median(runs):.3f} s over {args.repeat} runs (paper: 950 s)")
     print(f"transition system: {len(ab.transition_system().edges)} transitions; workers: {default_workers()} "
           f"(process pool); target: <= 0.47 s on a quiet machine")
+    same_job_table(scenario, ab, args.repeat)
     print()
     scenarios_table(args.quick)
     print()
