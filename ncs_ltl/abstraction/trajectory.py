@@ -42,6 +42,7 @@ linearised distances, every segment checked exactly afterwards).
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -298,21 +299,24 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
 
     bo_tol = bo + tol
 
-    def point_rows(x: FloatArray) -> tuple[bool, FloatArray | None]:
-        """Whether ``x`` is valid, and its rows ``H x - b`` (None without blocking sets)."""
+    def point_rows(x: FloatArray) -> tuple[bool, FloatArray | None, FloatArray | None]:
+        """Whether ``x`` is valid, its rows ``H x - b`` and which are above ``tol`` (None without blocking sets)."""
         if starts.size == 0:
-            return not (Ho @ x > bo_tol).any(), None
+            return not (Ho @ x > bo_tol).any(), None, None
         v = H @ x - b
         if (Ho @ x > bo_tol).any():
-            return False, v
+            return False, v, v > tol
         # Inside a grown blocking set when every row of that set is strictly negative.
-        return bool((np.maximum.reduceat(v, starts) >= -tol).all()), v
+        return bool((np.maximum.reduceat(v, starts) >= -tol).all()), v, v > tol
 
     def valid_point(x: FloatArray) -> bool:
         return point_rows(x)[0]
 
     if not (valid_point(job.start) and valid_point(job.goal)):
         return None, float(c), 0
+    # A state's coordinates as a tuple (the cache key): itemgetter indexes the state as the generator
+    # tuple(s[i] for i in range(n)) did, in a fifth of its time (about 180,000 keys for 40 grid16 routes).
+    key_of = operator.itemgetter(*range(n)) if n > 1 else (lambda s: (s[0],))
     for name, rounds in ATTEMPTS:
         name = name or settings.planner
         space = ob.RealVectorStateSpace(n)
@@ -328,9 +332,9 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
         # state's answer and its rows H x - b are remembered per exact coordinates; and a motion whose two
         # ends lie beyond one facet of every blocking set (both rows of that facet positive) misses them
         # all, which is what segment_clear would find (each such row's interval is empty), without it.
-        points: dict[tuple, tuple[bool, FloatArray | None]] = {}
+        points: dict[tuple, tuple[bool, FloatArray | None, FloatArray | None]] = {}
 
-        def rows_at(key: tuple) -> tuple[bool, FloatArray | None]:
+        def rows_at(key: tuple) -> tuple[bool, FloatArray | None, FloatArray | None]:
             got = points.get(key)
             if got is None:
                 got = points[key] = point_rows(np.array(key))
@@ -340,20 +344,20 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
             # Exact segment test instead of OMPL's sampling along the segment: one numpy
             # call per motion, and no corner of an inflated obstacle is ever cut.
             def checkMotion(self, s1, s2) -> bool:
-                k1, k2 = tuple(s1[i] for i in range(n)), tuple(s2[i] for i in range(n))
-                ok2, v2 = rows_at(k2)
+                k1, k2 = key_of(s1), key_of(s2)
+                ok2, v2, out2 = rows_at(k2)
                 if not ok2:
                     return False
                 if v2 is None:
                     return True
-                v1 = rows_at(k1)[1]
-                if np.logical_or.reduceat((v1 > tol) & (v2 > tol), starts).all():
+                _, v1, out1 = rows_at(k1)
+                if np.logical_or.reduceat(out1 & out2, starts).all():
                     return True
                 if _deep_midpoint(v1, v2, starts, tol):
                     return False
                 return segment_clear(np.array(k1), np.array(k2), H, b, starts)
 
-        si.setStateValidityChecker(lambda state: rows_at(tuple(state[i] for i in range(n)))[0])
+        si.setStateValidityChecker(lambda state: rows_at(key_of(state))[0])
         motion = Motion(si)
         si.setMotionValidator(motion)
         si.setup()
