@@ -258,9 +258,8 @@ def _deep_midpoint(v1: FloatArray, v2: FloatArray, starts: FloatArray, tol: floa
     refuses are caught so, several times faster (measured on 40 grid16 routes: 24,000 of 31,900); False
     says nothing, and the exact test decides.
     """
-    twice = np.maximum.reduceat(v1 + v2, starts)
-    k = int(twice.argmin())
-    return bool(twice[k] < -2e-7 and -twice[k] > 20.0 * tol * float(np.abs(v2 - v1).max()))
+    low = np.minimum.reduce(np.maximum.reduceat(v1 + v2, starts))  # twice the deepest set's largest row
+    return bool(low < -2e-7 and -low > 20.0 * tol * np.maximum.reduce(np.abs(v2 - v1)))
 
 
 def _clipped_clear(num: FloatArray, den: FloatArray, starts: FloatArray, tol: float) -> bool:
@@ -301,13 +300,16 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
 
     def point_rows(x: FloatArray) -> tuple[bool, FloatArray | None, FloatArray | None]:
         """Whether ``x`` is valid, its rows ``H x - b`` and which are above ``tol`` (None without blocking sets)."""
+        # ufunc reductions called directly: ndarray.any() and .all() go through a Python wrapper each, about
+        # a microsecond a call, and these run for every state the planner samples.
+        outside = np.logical_or.reduce(Ho @ x > bo_tol)
         if starts.size == 0:
-            return not (Ho @ x > bo_tol).any(), None, None
+            return not outside, None, None
         v = H @ x - b
-        if (Ho @ x > bo_tol).any():
+        if outside:
             return False, v, v > tol
         # Inside a grown blocking set when every row of that set is strictly negative.
-        return bool((np.maximum.reduceat(v, starts) >= -tol).all()), v, v > tol
+        return bool(np.minimum.reduce(np.maximum.reduceat(v, starts)) >= -tol), v, v > tol
 
     def valid_point(x: FloatArray) -> bool:
         return point_rows(x)[0]
@@ -351,7 +353,7 @@ def plan_one(ob, og, job: RouteJob, settings: AbstractionSettings, level: int): 
                 if v2 is None:
                     return True
                 _, v1, out1 = rows_at(k1)
-                if np.logical_or.reduceat(out1 & out2, starts).all():
+                if np.logical_and.reduce(np.logical_or.reduceat(out1 & out2, starts)):
                     return True
                 if _deep_midpoint(v1, v2, starts, tol):
                     return False
