@@ -744,11 +744,25 @@ def nominal_trajectory(
     # if it does not solve, LPs on HiGHS decide feasibility (the constraints are linear), a coarse
     # relaxation first (every K-th step, :func:`_coarse_feasible`: infeasible there means
     # infeasible here), then the full one; only a feasible instance gets OSQP's full budget.
+    def coarse() -> bool:
+        return _coarse_feasible(A, B, U, speed_fraction, L, start, goal, A_cx, c_hi, Hz)
+
+    # A probe (a speed the automatic pace only tries) asks the coarse relaxation first: OSQP's
+    # certificate of infeasibility took 140 ms a probe on the 16-region map at the automatic pace
+    # (1,395 of them, 195 s of a 260 s one-worker build). A probe the relaxation lets through gets the
+    # same short OSQP run as before, so its nominal is the one it was. (The full LP as well, before
+    # every probe or before those with separating planes, made open_example's build slower: proving
+    # a large instance feasible, or infeasible, costs it more than OSQP.)
+    checked = False
+    if probe and not (feasibility_only or lp_first):
+        if not coarse():
+            return None
+        checked = True
     res = None if (feasibility_only or lp_first) else run_osqp(QUICK_ITERATIONS)
     if probe and res is not None and res.info.status_val == osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE:
         return None
     if res is None or res.info.status_val not in solved:
-        if not _coarse_feasible(A, B, U, speed_fraction, L, start, goal, A_cx, c_hi, Hz):
+        if not checked and not coarse():
             return None
         if feasible(Acon, lo, hi) is not True:
             return None
