@@ -665,8 +665,9 @@ def nominal_trajectory(
     ``report`` is given) says which end, ``"start"`` or ``"goal"``. With ``lp_first`` the LPs that decide
     feasibility come before any OSQP run (for an instance that is likely
     infeasible: the builder's separating-plane retry). With ``probe`` (a
-    speed the automatic pace only tries) OSQP's own certificate of primal
-    infeasibility is taken as it is, without the LPs that would confirm it.
+    speed the automatic pace only tries) the coarse LP relaxation comes before
+    OSQP, and OSQP's own certificate of primal infeasibility is taken as it is,
+    without the LPs that would confirm it.
     """
     import osqp
 
@@ -753,16 +754,14 @@ def nominal_trajectory(
     # same short OSQP run as before, so its nominal is the one it was. (The full LP as well, before
     # every probe or before those with separating planes, made open_example's build slower: proving
     # a large instance feasible, or infeasible, costs it more than OSQP.)
-    checked = False
-    if probe and not (feasibility_only or lp_first):
-        if not coarse():
-            return None
-        checked = True
+    early = probe and not (feasibility_only or lp_first)
+    if early and not coarse():
+        return None
     res = None if (feasibility_only or lp_first) else run_osqp(QUICK_ITERATIONS)
     if probe and res is not None and res.info.status_val == osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE:
         return None
     if res is None or res.info.status_val not in solved:
-        if not checked and not coarse():
+        if not early and not coarse():
             return None
         if feasible(Acon, lo, hi) is not True:
             return None
